@@ -1,0 +1,16 @@
+"""gmn — Graph-MambaNav object-goal navigation: train, evaluate, export."""
+
+__version__ = "0.1.0"
+
+
+def _register_envs() -> None:
+    # Registered on `import gmn` so `gymnasium.make("gmn/ObjectNav-v0", ...)` works (issue 3).
+    try:
+        from gymnasium.envs.registration import register, registry
+    except ImportError:  # pragma: no cover - gymnasium is a hard dependency
+        return
+    if "gmn/ObjectNav-v0" not in registry:
+        register(id="gmn/ObjectNav-v0", entry_point="gmn.envs.objectnav:ObjectNavEnv")
+
+
+_register_envs()

@@ -1,0 +1,68 @@
+"""The `gmn` console script.
+
+``fit | validate | test`` are LightningCLI subcommands (YAML configs, ``--config``); every other
+subcommand is a plain typed function whose signature is its schema (jsonargparse), litgpt-style.
+Modules are imported only when their subcommand runs, so ``gmn --help`` is fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
+
+# subcommand -> "module:function" (plain functions) ; nested groups are dicts.
+SUBCOMMANDS: dict[str, object] = {
+    "quickstart": "gmn.quickstart:quickstart",
+    "model-info": "gmn.models.info:model_info",
+    "data": {"synth": "gmn.envs.synth.generate:synth", "episodes": "gmn.envs.episodes:make_episodes"},
+    "export": "export.onnx_export:export",
+    "edge-sim": "gmn.edge_sim:edge_sim",
+    "report": "gmn.eval.report:report",
+}
+
+
+def _resolve(target: str):
+    module, _, fn = target.partition(":")
+    return getattr(importlib.import_module(module), fn)
+
+
+def _usage() -> str:
+    lines = ["usage: gmn <command> [args]", "", "commands:"]
+    for name in LIGHTNING_SUBCOMMANDS:
+        lines.append(f"  {name:<12} LightningCLI {name} (gmn {name} --help)")
+    for name, target in SUBCOMMANDS.items():
+        if isinstance(target, dict):
+            for sub in target:
+                lines.append(f"  {name} {sub}")
+        else:
+            lines.append(f"  {name}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return
+    cmd, rest = argv[0], argv[1:]
+    if cmd in LIGHTNING_SUBCOMMANDS:
+        from gmn.train.cli import lightning_main
+
+        lightning_main([cmd, *rest])
+        return
+    if cmd not in SUBCOMMANDS:
+        raise SystemExit(f"gmn: unknown command {cmd!r}\n\n{_usage()}")
+    target = SUBCOMMANDS[cmd]
+    if isinstance(target, dict):
+        if not rest or rest[0] not in target:
+            raise SystemExit(f"gmn {cmd}: expected one of {sorted(target)}")
+        target, rest = target[rest[0]], rest[1:]
+    from jsonargparse import auto_cli
+
+    auto_cli(_resolve(target), args=rest, as_positional=False)
+
+
+if __name__ == "__main__":
+    main()

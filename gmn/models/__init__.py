@@ -1,0 +1,1 @@
+"""Graph-MambaNav model (paper §IV, Alg. 1)."""
