@@ -1,0 +1,1 @@
+"""Data shipped with gmn: vocabularies, text embeddings, affinity priors."""
