@@ -1,0 +1,151 @@
+"""`gmn test` and periodic validation: fixed episode lists, repeated runs, random-agent baseline.
+
+Results land in ``<run_dir>/test_results.json``: SR/SPL per bucket, room type and target, mean ±
+std over the runs, for the trained policy and for the random agent on the same episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch
+
+from gmn.eval.metrics import mean_std, summarize
+from gmn.eval.runner import run_episodes
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def fixed_episodes(data_dir: str, split: str, episodes_per_room_type: int, seed: int, vocabulary: str) -> list[dict]:
+    """The fixed evaluation episodes of a split, generated once (seeded) and cached beside the data."""
+    from gmn.envs.episodes import load_episodes, make_episodes
+
+    name = f"episodes_{split}_{episodes_per_room_type}per_room_seed{seed}.json"
+    path = Path(data_dir) / name
+    if not os.access(data_dir, os.W_OK):
+        path = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "gmn" / Path(data_dir).name / name
+    if not path.exists():
+        make_episodes(data_dir=data_dir, split=split, episodes_per_room_type=episodes_per_room_type, seed=seed,
+                      out=str(path), vocabulary=vocabulary)
+    return load_episodes(str(path))
+
+
+def _interleave(episodes: list[dict], total: int | None) -> list[dict]:
+    """Take ``total`` episodes round-robin over room types, so a short list still covers them all."""
+    if total is None or total >= len(episodes):
+        return episodes
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for e in episodes:
+        groups[e.get("room_type", "")].append(e)
+    out, i = [], 0
+    while len(out) < total:
+        for g in groups.values():
+            if i < len(g) and len(out) < total:
+                out.append(g[i])
+        i += 1
+    return out
+
+
+def evaluate_split(policy, env_kwargs: dict, data_dir: str, split: str, episodes_per_room_type: int,
+                   greedy: bool, num_envs: int, seed: int, device, total_episodes: int | None = None,
+                   vocabulary: str = "ai2thor", run_seed: int = 0) -> dict:
+    episodes = _interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
+    import gmn  # noqa: F401
+
+    def make_env():
+        return gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs)
+
+    was_training = policy.training if policy is not None else False
+    if policy is not None:
+        policy.eval()
+    try:
+        results = run_episodes(make_env, episodes, policy, greedy=greedy, num_envs=num_envs, seed=run_seed, device=device)
+    finally:
+        if policy is not None and was_training:
+            policy.train()
+    out = summarize(results)
+    out["episodes"] = results
+    return out
+
+
+def _aggregate(run_summaries: list[dict]) -> dict:
+    """mean ± std over runs for every (group, key, bucket, metric)."""
+    def agg(getter):
+        m, s = mean_std([getter(r) for r in run_summaries])
+        return {"mean": m, "std": s}
+
+    out: dict[str, Any] = {"overall": {}}
+    buckets = run_summaries[0]["overall"].keys()
+    for b in buckets:
+        out["overall"][b] = {"SR": agg(lambda r: r["overall"][b]["SR"]), "SPL": agg(lambda r: r["overall"][b]["SPL"]),
+                             "n": run_summaries[0]["overall"][b]["n"]}
+    for group in ("room_type", "target"):
+        out[group] = {}
+        for key in run_summaries[0][group]:
+            out[group][key] = {b: {"SR": agg(lambda r: r[group][key][b]["SR"]), "SPL": agg(lambda r: r[group][key][b]["SPL"]),
+                                   "n": run_summaries[0][group][key][b]["n"]} for b in buckets}
+    return out
+
+
+def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
+    """Evaluate ``module.policy`` and the random agent on the fixed test episodes; write test_results.json."""
+    ev, env_cfg = module.eval_cfg, module.env_cfg
+    kwargs = module.env_kwargs("test", False)
+    per_method = {}
+    for name, policy in (("ours", module.policy), ("random", None)):
+        runs = []
+        for r in range(ev.runs):
+            s = evaluate_split(policy, kwargs, env_cfg.data_dir, "test", ev.test_episodes_per_room_type, ev.greedy,
+                               ev.num_envs, ev.episode_seed, module.device, vocabulary=module.config.vocabulary, run_seed=r)
+            s.pop("episodes")
+            runs.append(s)
+            if policy is not None and ev.greedy:
+                runs.extend([s] * (ev.runs - 1))  # greedy runs are identical: do not re-run them
+                break
+        per_method[name] = {**_aggregate(runs), "runs": runs}
+    results = {
+        "checkpoint": checkpoint,
+        "data_dir": env_cfg.data_dir,
+        "split": "test",
+        "runs": ev.runs,
+        "greedy": ev.greedy,
+        "episodes": per_method["ours"]["overall"]["ALL"]["n"],
+        "model_config": module.hparams.get("config"),
+        "ours": per_method["ours"],
+        "random": per_method["random"],
+    }
+    atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
+    return results
+
+
+def format_results(results: dict) -> str:
+    """A short Markdown table of SR/SPL (mean ± std) per bucket, ours vs random."""
+    def cell(m):
+        if m["mean"] is None:
+            return "–"
+        return f"{m['mean']:.1f} ± {m['std']:.1f}"
+
+    lines = ["| method | bucket | n | SR (%) | SPL (%) |", "|---|---|---|---|---|"]
+    for name in ("random", "ours"):
+        for b, v in results[name]["overall"].items():
+            lines.append(f"| {name} | {b} | {v['n']} | {cell(v['SR'])} | {cell(v['SPL'])} |")
+    return "\n".join(lines)

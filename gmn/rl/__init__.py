@@ -1,0 +1,1 @@
+"""Reinforcement learning pieces: rollout storage, advantage estimation, losses, vector envs."""

@@ -1,0 +1,73 @@
+"""Actor-critic losses as pure functions of tensors (no module state, no optimiser)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch.distributions import Categorical
+
+
+class LossTerms(NamedTuple):
+    loss: torch.Tensor  # scalar, what is back-propagated
+    policy: torch.Tensor
+    value: torch.Tensor
+    entropy: torch.Tensor
+    approx_kl: torch.Tensor  # 0 for A2C
+    clip_fraction: torch.Tensor  # 0 for A2C
+
+
+def a2c_loss(
+    logits: torch.Tensor,  # (S, E, A)
+    values: torch.Tensor,  # (S, E)
+    actions: torch.Tensor,  # (S, E) int64
+    advantages: torch.Tensor,  # (S, E)
+    returns: torch.Tensor,  # (S, E)
+    entropy_coef: float,
+    value_coef: float,
+    mask: torch.Tensor | None = None,  # (S, E) 1 = counts
+) -> LossTerms:
+    """The A3C objective of the field (Mnih et al. 2016), synchronous: −logπ·A + c_v·½(R−V)² − c_e·H.
+
+    The field's A3C code sums over the rollout; we average so the learning rate does not depend on
+    the rollout length or env count (the grad-norm clip at 100 rarely binds either way).
+    """
+    dist = Categorical(logits=logits)
+    logp = dist.log_prob(actions)
+    if mask is None:
+        mask = torch.ones_like(values)
+    denom = mask.sum().clamp_min(1.0)
+    policy = -(logp * advantages.detach() * mask).sum() / denom
+    value = 0.5 * (((returns.detach() - values) ** 2) * mask).sum() / denom
+    entropy = (dist.entropy() * mask).sum() / denom
+    zero = torch.zeros((), device=logits.device)
+    return LossTerms(policy + value_coef * value - entropy_coef * entropy, policy, value, entropy, zero, zero)
+
+
+def ppo_loss(
+    logits: torch.Tensor,  # (S, E, A) recomputed by the update
+    values: torch.Tensor,  # (S, E)
+    actions: torch.Tensor,  # (S, E)
+    old_logp: torch.Tensor,  # (S, E) from the rollout
+    advantages: torch.Tensor,  # (S, E)
+    returns: torch.Tensor,  # (S, E)
+    clip: float,
+    entropy_coef: float,
+    value_coef: float,
+    normalize_advantages: bool = True,
+) -> LossTerms:
+    """Clipped surrogate objective (Schulman et al. 2017) with an unclipped value loss."""
+    dist = Categorical(logits=logits)
+    logp = dist.log_prob(actions)
+    adv = advantages.detach()
+    if normalize_advantages:
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    log_ratio = logp - old_logp.detach()
+    ratio = log_ratio.exp()
+    policy = torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip, 1 + clip)).mean()
+    value = 0.5 * ((returns.detach() - values) ** 2).mean()
+    entropy = dist.entropy().mean()
+    with torch.no_grad():
+        approx_kl = ((ratio - 1) - log_ratio).mean()
+        clip_fraction = ((ratio - 1).abs() > clip).float().mean()
+    return LossTerms(policy + value_coef * value - entropy_coef * entropy, policy, value, entropy, approx_kl, clip_fraction)

@@ -1,0 +1,56 @@
+"""Preallocated rollout storage (cleanrl layout: ``(num_steps, num_envs, ...)`` tensors).
+
+Besides the per-step tensors it keeps ``state0``, the recurrent state at the start of the rollout
+(before the reset of step 0), so the update replays each environment's whole sequence with
+backprop through time through the same ``forward_sequence`` that equals the rollout's step loop.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+class RolloutStorage:
+    def __init__(
+        self,
+        num_steps: int,
+        num_envs: int,
+        obs_spec: dict[str, tuple[tuple[int, ...], np.dtype]],
+        device: torch.device | str = "cpu",
+    ) -> None:
+        self.num_steps, self.num_envs = num_steps, num_envs
+        s, e = num_steps, num_envs
+        self.obs = {
+            k: torch.zeros((s, e, *shape), dtype=torch.from_numpy(np.zeros((), dtype)).dtype, device=device)
+            for k, (shape, dtype) in obs_spec.items()
+        }  # each (S, E, ...)
+        self.actions = torch.zeros((s, e), dtype=torch.long, device=device)
+        self.logp = torch.zeros((s, e), device=device)
+        self.values = torch.zeros((s, e), device=device)
+        self.rewards = torch.zeros((s, e), device=device)
+        self.dones = torch.zeros((s, e), device=device)  # 1: obs[t] starts a new episode
+        self.state0: Any = None
+
+    def insert(self, t: int, obs: dict[str, torch.Tensor], done: torch.Tensor, action: torch.Tensor,
+               logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor) -> None:
+        for k, v in obs.items():
+            self.obs[k][t] = v
+        self.dones[t] = done
+        self.actions[t] = action
+        self.logp[t] = logp
+        self.values[t] = value
+        self.rewards[t] = reward
+
+    def env_slice(self, envs: torch.Tensor) -> dict[str, Any]:
+        """The rollout of a subset of environments, sequences kept whole (for PPO minibatches)."""
+        return {
+            "obs": {k: v[:, envs] for k, v in self.obs.items()},
+            "actions": self.actions[:, envs],
+            "logp": self.logp[:, envs],
+            "values": self.values[:, envs],
+            "dones": self.dones[:, envs],
+            "state0": type(self.state0)(*(x[envs] for x in self.state0)),
+        }

@@ -1,0 +1,53 @@
+"""Turn a filled RolloutStorage into gradients: sequence replay + GAE + the chosen loss.
+
+The functions return the loss terms and leave stepping the optimiser to the caller (the
+LightningModule), so gradient sync, clipping and logging stay outside the algorithm.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterator
+
+import torch
+
+from gmn.rl.gae import gae
+from gmn.rl.losses import LossTerms, a2c_loss, ppo_loss
+from gmn.rl.storage import RolloutStorage
+from gmn.train.config import AlgoConfig
+
+
+def advantages(storage: RolloutStorage, next_value: torch.Tensor, next_done: torch.Tensor,
+               algo: AlgoConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    return gae(storage.rewards, storage.values, storage.dones, next_value, next_done, algo.gamma, algo.gae_lambda)
+
+
+def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tensor, algo: AlgoConfig,
+             ) -> tuple[LossTerms, torch.Tensor]:
+    """Replay the whole rollout (BPTT over ``rollout_steps``) and return (loss terms, replay logp error).
+
+    The replay error — max |logπ_replay − logπ_rollout| — is 0 up to float error when the sequence
+    replay matches the rollout; it is logged so a drift between step and forward_sequence shows.
+    """
+    logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
+    terms = a2c_loss(logits, values, storage.actions, adv, ret, algo.entropy_coef, algo.value_coef)
+    with torch.no_grad():
+        logp = torch.log_softmax(logits.float(), -1).gather(-1, storage.actions.unsqueeze(-1)).squeeze(-1)
+        err = (logp - storage.logp).abs().max()
+    return terms, err
+
+
+def ppo_minibatches(storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tensor, algo: AlgoConfig,
+                    generator: torch.Generator) -> Iterator[dict]:
+    """Minibatches by ENVIRONMENT, so every minibatch holds whole sequences the recurrent state can replay."""
+    for _ in range(algo.ppo_epochs):
+        perm = torch.randperm(storage.num_envs, generator=generator)
+        for envs in perm.chunk(algo.ppo_minibatches):
+            mb = storage.env_slice(envs.to(storage.actions.device))
+            mb["advantages"], mb["returns"] = adv[:, envs], ret[:, envs]
+            yield mb
+
+
+def ppo_step(policy, mb: dict, algo: AlgoConfig) -> LossTerms:
+    logits, values, _ = policy.forward_sequence(mb["obs"], mb["actions"], mb["dones"], mb["state0"])
+    return ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
+                    algo.ppo_clip, algo.entropy_coef, algo.value_coef)

@@ -1,0 +1,1 @@
+"""Training: the LightningModule, callbacks and LightningCLI entry point."""

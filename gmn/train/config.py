@@ -1,0 +1,106 @@
+"""Training, environment and evaluation configuration groups (LightningCLI ``model.algo.*`` etc.)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Optional
+
+
+@dataclass
+class AlgoConfig:
+    """The RL algorithm. Defaults are the paper's A3C recipe (SPEC §2), run synchronously (A2C)."""
+
+    algorithm: Literal["a2c", "ppo"] = "a2c"
+    """'a2c' (paper recipe, one update per rollout) or 'ppo' (clipped, epochs, minibatches by env)."""
+    num_envs: int = 8
+    """Environments per rank, stepped together; the policy is batched over them."""
+    rollout_steps: int = 50
+    """Steps per environment per rollout (BPTT length)."""
+    total_env_steps: int = 1_000_000
+    """Stop training after this many environment steps (summed over envs and ranks)."""
+    lr: float = 1e-4
+    """Adam learning rate."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 1.0
+    """GAE λ (1.0: the A3C n-step return)."""
+    entropy_coef: float = 0.01
+    """Entropy bonus coefficient."""
+    value_coef: float = 0.5
+    """Value loss coefficient."""
+    max_grad_norm: float = 100.0
+    """Gradient-norm clip."""
+    ppo_epochs: int = 4
+    """PPO: epochs over each rollout."""
+    ppo_minibatches: int = 2
+    """PPO: minibatches per epoch, drawn by environment so sequences stay whole."""
+    ppo_clip: float = 0.2
+    """PPO: ratio clip."""
+    seed: int = 0
+    """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ("a2c", "ppo"):
+            raise ValueError(f"algo.algorithm={self.algorithm!r}: expected 'a2c' or 'ppo'")
+        for name in ("num_envs", "rollout_steps", "total_env_steps", "ppo_epochs", "ppo_minibatches"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected an integer >= 1")
+        if self.algorithm == "ppo" and self.num_envs % self.ppo_minibatches:
+            raise ValueError(f"algo.ppo_minibatches={self.ppo_minibatches}: expected a divisor of num_envs={self.num_envs}")
+        if not 0 < self.lr:
+            raise ValueError(f"algo.lr={self.lr!r}: expected a positive learning rate")
+
+
+@dataclass
+class EnvConfig:
+    """The ObjectNav environments (gmn/ObjectNav-v0) used for training, validation and test."""
+
+    data_dir: str = "data/quickstart"
+    """Root of the offline scenes (built-in benchmark or AI2-THOR offline data)."""
+    room_types: Optional[list[str]] = None
+    """Restrict to these room types (None: all in the data)."""
+    synth_scenes_per_type: Optional[int] = None
+    """If data_dir has no scenes, generate the built-in benchmark there with this many scenes per
+    room type (`gmn data synth`) before training; None: a missing data_dir is an error."""
+    synth_seed: int = 0
+    """Seed of that generation."""
+    max_steps: int = 30
+    """Training step limit (field default 30)."""
+    eval_max_steps: Optional[int] = None
+    """Evaluation step limit; None: the protocol's 100 (200 in living rooms)."""
+    vectorization: Literal["sync", "async"] = "sync"
+    """'sync': envs in this process (cheap offline data); 'async': one worker process per env."""
+    shaping_coef: float = 0.0
+    """L-sTDE shaping reward: + coef × decrease of the shortest-path distance (0: off, paper recipe)."""
+    curriculum_start: Optional[int] = None
+    """Warm-up curriculum (VTNet): start states at most this many steps from a target; None: off."""
+    curriculum_growth_steps: int = 20_000
+    """Raise the curriculum cap by one every this many env steps."""
+    curriculum_max: Optional[int] = None
+    """Cap after which the curriculum is switched off (starts anywhere); None: never capped."""
+
+    def __post_init__(self) -> None:
+        if self.max_steps < 1:
+            raise ValueError(f"env.max_steps={self.max_steps!r}: expected an integer >= 1")
+        if self.vectorization not in ("sync", "async"):
+            raise ValueError(f"env.vectorization={self.vectorization!r}: expected 'sync' or 'async'")
+        if self.curriculum_start is not None and self.curriculum_start < 1:
+            raise ValueError(f"env.curriculum_start={self.curriculum_start!r}: expected None or an integer >= 1")
+
+
+@dataclass
+class EvalConfig:
+    """Validation during training and `gmn test`."""
+
+    val_episodes: int = 40
+    """Episodes per validation pass (fixed list, val split)."""
+    test_episodes_per_room_type: int = 250
+    """Test episodes per room type (paper: 250)."""
+    runs: int = 3
+    """Repeated test runs -> mean ± std (paper: 3)."""
+    greedy: bool = False
+    """Greedy (argmax) actions; False samples from the policy as the field's evaluation code does."""
+    num_envs: int = 8
+    """Env copies stepped together during evaluation."""
+    episode_seed: int = 0
+    """Seed of the fixed evaluation episode lists."""

@@ -1,0 +1,280 @@
+"""The LightningModule: policy + optimiser + the RL loop, one rollout and update per training step.
+
+Lightning owns devices, DDP, checkpointing, logging and the progress bar; this module owns the
+algorithm. The data loader only ticks: each item is one "rollout then update". Rollouts run in this
+process (envs in worker processes when ``env.vectorization='async'``), never in DataLoader workers,
+which would run the environment once per worker.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import time
+from collections import deque
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Iterator
+
+import lightning as L
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, IterableDataset
+
+from gmn.models.build import build_policy
+from gmn.models.config import ModelConfig
+from gmn.rl import update as upd
+from gmn.rl.rollout import RolloutCollector
+from gmn.rl.vec_env import make_vector_env
+from gmn.train.config import AlgoConfig, EnvConfig, EvalConfig
+
+CHECKPOINT_SCHEMA_VERSION = 1
+
+
+class _Ticks(IterableDataset):
+    """An endless stream of update indices; training stops on ``algo.total_env_steps``."""
+
+    def __iter__(self) -> Iterator[int]:
+        i = 0
+        while True:
+            yield i
+            i += 1
+
+
+class NavigationModule(L.LightningModule):
+    def __init__(
+        self,
+        config: ModelConfig = ModelConfig(),
+        algo: AlgoConfig = AlgoConfig(),
+        env: EnvConfig = EnvConfig(),
+        evaluation: EvalConfig = EvalConfig(),
+    ) -> None:
+        super().__init__()
+        self.config, self.algo, self.env_cfg, self.eval_cfg = config, algo, env, evaluation
+        self.save_hyperparameters({"config": asdict(config), "algo": asdict(algo), "env": asdict(env),
+                                   "evaluation": asdict(evaluation)})
+        self.automatic_optimization = False
+        self.policy = build_policy(config)
+        self.env_steps = 0
+        self.updates = 0
+        self.collector: RolloutCollector | None = None
+        self.recent: deque[dict] = deque(maxlen=200)
+        self._t_last = None
+
+    # ---- helpers -------------------------------------------------------------------------
+    def env_kwargs(self, split: str, training: bool) -> dict[str, Any]:
+        kw: dict[str, Any] = {"data_dir": self.env_cfg.data_dir, "split": split, "vocabulary": self.config.vocabulary}
+        if self.env_cfg.room_types is not None:
+            kw["room_types"] = list(self.env_cfg.room_types)
+        if training:
+            kw["max_steps"] = self.env_cfg.max_steps
+            kw["shaping_coef"] = self.env_cfg.shaping_coef
+        elif self.env_cfg.eval_max_steps is not None:
+            kw["max_steps"] = self.env_cfg.eval_max_steps
+        return kw
+
+    def curriculum_cap(self) -> int | None:
+        c = self.env_cfg
+        if c.curriculum_start is None:
+            return None
+        cap = c.curriculum_start + self.env_steps // max(1, c.curriculum_growth_steps)
+        if c.curriculum_max is not None and cap > c.curriculum_max:
+            return None
+        return int(cap)
+
+    @property
+    def world_size(self) -> int:
+        return self.trainer.world_size if self._trainer is not None else 1
+
+    # ---- Lightning hooks -----------------------------------------------------------------
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.policy.parameters(), lr=self.algo.lr)
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(_Ticks(), batch_size=None, num_workers=0)
+
+    def prepare_data(self) -> None:
+        # Lightning calls this on one process per node, before setup: the place to generate data.
+        c = self.env_cfg
+        if c.synth_scenes_per_type is not None and not (Path(c.data_dir) / "splits.json").exists():
+            from gmn.envs.synth.generate import synth
+
+            synth(out=c.data_dir, scenes_per_type=c.synth_scenes_per_type, seed=c.synth_seed,
+                  room_types=c.room_types, vocabulary=self.config.vocabulary)
+
+    def setup(self, stage: str) -> None:
+        if not Path(self.env_cfg.data_dir).is_dir():
+            raise ValueError(f"env.data_dir={self.env_cfg.data_dir!r} does not exist: generate it with "
+                             f"`gmn data synth --out {self.env_cfg.data_dir}`, set env.synth_scenes_per_type, "
+                             "or point it at the offline data")
+
+    def on_fit_start(self) -> None:
+        seed = self.algo.seed + 1000 * self.global_rank
+        envs = make_vector_env(self.env_kwargs("train", True), self.algo.num_envs, seed, self.env_cfg.vectorization)
+        self.collector = RolloutCollector(envs, self.policy, self.algo.rollout_steps, self.device, seed)
+        self._apply_curriculum()
+        self._t_last = time.perf_counter()
+        logger = self.logger
+        if logger is not None and type(logger).__name__ == "WandbLogger":
+            # Plot everything against environment steps, not optimiser steps (SPEC §6).
+            logger.experiment.define_metric("env_steps")
+            logger.experiment.define_metric("*", step_metric="env_steps")
+
+    def on_fit_end(self) -> None:
+        if self.collector is not None:
+            self.collector.envs.close()
+            self.collector = None
+
+    def _apply_curriculum(self) -> None:
+        if self.collector is not None and self.env_cfg.curriculum_start is not None:
+            self.collector.envs.set_attr("start_max_distance", self.curriculum_cap())
+
+    def on_train_batch_start(self, batch: Any, batch_idx: int) -> int | None:
+        if self.env_steps >= self.algo.total_env_steps:
+            return -1  # ends the (endless) epoch; Trainer(max_epochs=1) then ends fit
+        return None
+
+    def training_step(self, batch: Any, batch_idx: int) -> None:
+        opt = self.optimizers()
+        self.policy.eval()  # no dropout anywhere, but keep rollout and replay in one mode
+        storage, next_value, next_done, episodes = self.collector.collect()
+        adv, ret = upd.advantages(storage, next_value, next_done, self.algo)
+        steps = storage.num_steps * storage.num_envs * self.world_size
+        self.env_steps += steps
+        self.updates += 1
+
+        if self.algo.algorithm == "a2c":
+            terms, replay_err = upd.a2c_step(self.policy, storage, adv, ret, self.algo)
+            grad_norm = self._optimise(opt, terms.loss)
+            self.log("train/replay_logp_error", replay_err, on_step=True)
+        else:
+            gen = torch.Generator().manual_seed(self.algo.seed + self.updates)
+            for mb in upd.ppo_minibatches(storage, adv, ret, self.algo, gen):
+                terms = upd.ppo_step(self.policy, mb, self.algo)
+                grad_norm = self._optimise(opt, terms.loss)
+            self.log("train/approx_kl", terms.approx_kl, on_step=True)
+            self.log("train/clip_fraction", terms.clip_fraction, on_step=True)
+
+        self.recent.extend(episodes)
+        self._apply_curriculum()
+        now = time.perf_counter()
+        sps = steps / max(now - self._t_last, 1e-9)
+        self._t_last = now
+        log = {"env_steps": float(self.env_steps), "train/loss": terms.loss.detach(), "train/policy_loss": terms.policy.detach(),
+               "train/value_loss": terms.value.detach(), "train/entropy": terms.entropy.detach(),
+               "train/grad_norm": grad_norm, "train/reward": storage.rewards.sum(0).mean()}
+        self.log_dict(log, on_step=True)
+        self.log("sps", sps, on_step=True, prog_bar=True)
+        self.log("steps", float(self.env_steps), on_step=True, prog_bar=True)
+        if self.recent:
+            sr = 100.0 * float(np.mean([bool(e.get("success", False)) for e in self.recent]))
+            self.log("train/SR", sr, on_step=True, prog_bar=True)
+            self.log("train/episode_length", float(np.mean([e.get("path_length", 0) for e in self.recent])), on_step=True)
+        if self.env_cfg.curriculum_start is not None:
+            cap = self.curriculum_cap()
+            self.log("train/curriculum_cap", float(cap if cap is not None else -1), on_step=True)
+
+    def _optimise(self, opt, loss: torch.Tensor) -> torch.Tensor:
+        opt.zero_grad(set_to_none=True)
+        self.manual_backward(loss)
+        self._all_reduce_gradients()
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.algo.max_grad_norm)
+        opt.step()
+        return grad_norm
+
+    def _all_reduce_gradients(self) -> None:
+        """Average gradients over ranks explicitly.
+
+        The policy is called directly (``self.policy.forward_sequence``), not through the DDP
+        wrapper's forward, so DDP's own reducer never arms; averaging here is the one sync and the
+        DDP test checks that parameters stay identical across ranks.
+        """
+        if self.world_size <= 1 or not (dist.is_available() and dist.is_initialized()):
+            return
+        grads = [p.grad for p in self.policy.parameters() if p.grad is not None]
+        if not grads:
+            return
+        flat = torch.cat([g.reshape(-1) for g in grads])
+        dist.all_reduce(flat)
+        flat /= self.world_size
+        offset = 0
+        for g in grads:
+            g.copy_(flat[offset:offset + g.numel()].view_as(g))
+            offset += g.numel()
+
+    # ---- validation / test ------------------------------------------------------------------
+    def val_dataloader(self) -> DataLoader:
+        return DataLoader([0], batch_size=None)
+
+    def validation_step(self, batch: Any, batch_idx: int) -> None:
+        from gmn.eval.evaluate import evaluate_split
+
+        res = evaluate_split(self.policy, self.env_kwargs("val", False), self.env_cfg.data_dir, "val",
+                             episodes_per_room_type=max(1, self.eval_cfg.val_episodes), greedy=self.eval_cfg.greedy,
+                             num_envs=self.eval_cfg.num_envs, seed=self.eval_cfg.episode_seed, device=self.device,
+                             total_episodes=self.eval_cfg.val_episodes, vocabulary=self.config.vocabulary)
+        overall = res["overall"]["ALL"]
+        self.log("val/SR", float(overall["SR"] or 0.0), prog_bar=True, sync_dist=True)
+        self.log("val/SPL", float(overall["SPL"] or 0.0), sync_dist=True)
+        self.log("env_steps", float(self.env_steps), sync_dist=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return DataLoader([0], batch_size=None)
+
+    def test_step(self, batch: Any, batch_idx: int) -> None:
+        from gmn.eval.evaluate import run_test
+
+        ckpt = getattr(self.trainer, "ckpt_path", None)
+        run_dir = Path(self.trainer.log_dir or self.trainer.default_root_dir)
+        results = run_test(self, run_dir=run_dir, checkpoint=str(ckpt) if ckpt else None)
+        ours = results["ours"]["overall"]["ALL"]
+        self.log("test/SR", float(ours["SR"]["mean"] or 0.0))
+        self.log("test/SPL", float(ours["SPL"]["mean"] or 0.0))
+
+    # ---- checkpoints ---------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["gmn"] = {
+            "schema_version": CHECKPOINT_SCHEMA_VERSION,
+            "model_config": asdict(self.config),
+            "algo": asdict(self.algo), "env": asdict(self.env_cfg), "evaluation": asdict(self.eval_cfg),
+            "env_steps": self.env_steps, "updates": self.updates,
+            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+                    "collector": self.collector.generator.get_state() if self.collector else None},
+        }
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        meta = checkpoint.get("gmn")
+        if meta is None:
+            raise ValueError("checkpoint has no 'gmn' section: not a gmn checkpoint")
+        if meta.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
+            raise ValueError(f"checkpoint schema_version={meta.get('schema_version')!r}: this gmn reads {CHECKPOINT_SCHEMA_VERSION}")
+        self.env_steps, self.updates = int(meta["env_steps"]), int(meta["updates"])
+        rng = meta["rng"]
+        torch.set_rng_state(rng["torch"])
+        np.random.set_state(rng["numpy"])
+        random.setstate(rng["python"])
+        self._pending_collector_rng = rng.get("collector")
+
+    def on_train_start(self) -> None:
+        state = getattr(self, "_pending_collector_rng", None)
+        if state is not None and self.collector is not None:
+            self.collector.generator.set_state(state)
+        self._apply_curriculum()
+
+
+def load_policy_from_checkpoint(path: str | os.PathLike, map_location: str = "cpu"):
+    """Rebuild the policy from a checkpoint alone (config inside); returns (policy, gmn metadata)."""
+    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    meta = ckpt.get("gmn")
+    if meta is None:
+        raise ValueError(f"{path}: not a gmn checkpoint (no 'gmn' section)")
+    config = ModelConfig.from_dict(meta["model_config"])
+    policy = build_policy(config)
+    prefix = "policy."
+    state = {k[len(prefix):]: v for k, v in ckpt["state_dict"].items() if k.startswith(prefix)}
+    policy.load_state_dict(state)
+    policy.eval()
+    return policy, meta
