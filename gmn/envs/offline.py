@@ -1,0 +1,553 @@
+"""Reader of one offline scene in the field's format (SPEC §3, ``AI2Thor_offline_data_2.0.2``).
+
+One reader serves both the real AI2-THOR offline data and the scenes ``gmn data synth`` writes::
+
+    <root>/<scene>/grid.json                      reachable {x, y, z} points
+                  /graph.json                     networkx node-link DiGraph of state keys
+                  /visible_object_map_1.5.json    objectId -> state keys where it is visible
+                  /resnet18_featuremap.hdf5       state key -> (1, 512, 7, 7) float32
+                  /detr_features_{N}cls.hdf5      state key -> (k, 264) float32 detection rows
+                  /images.hdf5                    state key -> (H, W, 3) uint8   (optional)
+                  /metadata.json                  object list, room type          (optional)
+
+A state key is ``"{x:0.2f}|{z:0.2f}|{rotation:d}|{horizon:d}"``.
+
+Transitions follow the field's offline controller (SAVN ``OfflineControllerWithSmallRotation``):
+the next state of an action is computed geometrically (MoveAhead 0.25 m along the heading,
+rotations ±45°, looks ±30° within the horizons {0, 30}) and the action succeeds only when the
+graph has that edge; a failed action leaves the state as is. The reader is lazy: JSON is parsed
+on first use, HDF5 files are opened on first read and never pickled, so an ``OfflineScene`` can be
+sent to ``AsyncVectorEnv`` workers and reopens its files in each process.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gmn.data.vocabulary import Vocabulary, load_vocabulary
+from gmn.envs.scenes import floorplan_room_type, room_type_from_name
+from gmn.observation import ACTIONS, DET_FEATURE_DIM, RESNET_SHAPE
+
+GRID_FILE = "grid.json"
+GRAPH_FILE = "graph.json"
+VISIBILITY_FILE = "visible_object_map_1.5.json"
+RESNET_FILE = "resnet18_featuremap.hdf5"
+IMAGES_FILE = "images.hdf5"
+METADATA_FILE = "metadata.json"
+
+DETECTION_COLUMNS = 264  # [:256] feature, [256] score, [257] 1-based label, [260:264] bbox
+_SCORE, _LABEL, _BOX = 256, 257, slice(260, 264)
+
+# The navigation actions (Done is index 5 and never moves the agent).
+MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT, LOOK_UP, LOOK_DOWN = range(5)
+NUM_MOVES = 5
+
+
+def detection_file(num_categories: int) -> str:
+    """``detr_features_22cls.hdf5`` for the 22-category AI2-THOR vocabulary."""
+    return f"detr_features_{num_categories}cls.hdf5"
+
+
+class SceneFormatError(ValueError):
+    """A scene folder does not follow SPEC §3; the message names the scene and the file."""
+
+    def __init__(self, scene: str, file: str, message: str):
+        self.scene, self.file = scene, file
+        super().__init__(f"scene {scene!r}, {file}: {message}")
+
+
+# ----------------------------------------------------------------------------------------------
+# state keys
+
+
+def parse_state_key(key: str) -> tuple[float, float, int, int]:
+    """``"-1.50|1.00|180|30"`` -> ``(-1.5, 1.0, 180, 30)``; ValueError on anything else."""
+    parts = key.split("|") if isinstance(key, str) else []
+    if len(parts) != 4:
+        raise ValueError(f"state key {key!r}: expected 'x|z|rotation|horizon', e.g. '-1.50|1.00|180|30'")
+    try:
+        x, z = float(parts[0]), float(parts[1])
+        rotation, horizon = int(parts[2]), int(parts[3])
+    except ValueError:
+        raise ValueError(f"state key {key!r}: expected floats x, z and integers rotation, horizon") from None
+    if not (math.isfinite(x) and math.isfinite(z)):
+        raise ValueError(f"state key {key!r}: x and z must be finite")
+    return x, z, rotation, horizon
+
+
+def format_state_key(x: float, z: float, rotation: int, horizon: int) -> str:
+    """The inverse of :func:`parse_state_key`, in the field's exact format."""
+    # +0.0 turns -0.0 into 0.0: "-0.00" would be a different key than the one the data uses.
+    return f"{round(x, 2) + 0.0:0.2f}|{round(z, 2) + 0.0:0.2f}|{int(round(rotation)) % 360:d}|{int(round(horizon)):d}"
+
+
+def _cell(x: float, z: float, rotation: int, horizon: int) -> tuple[int, int, int, int]:
+    # Integer centimetres: exact lookups, free of the float formatting of the keys.
+    return round(x * 100), round(z * 100), rotation % 360, horizon
+
+
+def move_ahead_delta(rotation: int, grid_cm: int = 25) -> tuple[int, int]:
+    """(dx, dz) in cm of MoveAhead at ``rotation`` (AI2-THOR heading: 0 faces +z, 90 faces +x;
+    a diagonal heading changes both coordinates by one grid step, as the offline data does)."""
+    rad = math.radians(rotation)
+    s, c = round(math.sin(rad), 6), round(math.cos(rad), 6)
+    return int(np.sign(s)) * grid_cm, int(np.sign(c)) * grid_cm
+
+
+# ----------------------------------------------------------------------------------------------
+# detections
+
+
+def best_per_category(
+    rows: np.ndarray, num_categories: int, image_size: float = 300.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Detection rows (k, 264) -> the highest-confidence instance of each category.
+
+    Returns ``features (N, 256)``, ``boxes (N, 4)`` (x1, y1, x2, y2 in [0, 1]) and ``scores (N,)``,
+    all float32 and zero for categories without a detection. Rows with label 0 are padding.
+    Boxes given in pixels (any coordinate > 1.5) are divided by ``image_size`` — the field's
+    DETR files store pixels of the 300×300 frame, our generator stores normalised boxes.
+    Raises ValueError on a wrong shape or a label outside 0..N.
+    """
+    n = num_categories
+    rows = np.asarray(rows)
+    if rows.ndim != 2 or rows.shape[1] != DETECTION_COLUMNS:
+        raise ValueError(f"detections: expected shape (k, {DETECTION_COLUMNS}), got {rows.shape}")
+    features = np.zeros((n, DET_FEATURE_DIM), np.float32)  # (N, 256)
+    boxes = np.zeros((n, 4), np.float32)  # (N, 4)
+    scores = np.zeros((n,), np.float32)  # (N,)
+    if rows.shape[0] == 0:
+        return features, boxes, scores
+    labels = rows[:, _LABEL]
+    if not np.all(np.isfinite(labels)) or np.any(labels != np.round(labels)) or labels.min() < 0 or labels.max() > n:
+        bad = sorted(set(labels[(labels != np.round(labels)) | (labels < 0) | (labels > n)].tolist()))
+        raise ValueError(f"detections: label column [257] must hold integers 1..{n} (0 = padding), got {bad[:5]}")
+    labels = labels.astype(np.int64)
+    keep = np.flatnonzero(labels > 0)
+    if keep.size == 0:
+        return features, boxes, scores
+    score = rows[keep, _SCORE]
+    # Sort by (label, -score); the first row of each label is its best instance. Deterministic on ties.
+    order = keep[np.lexsort((-score, labels[keep]))]
+    uniq, first = np.unique(labels[order], return_index=True)
+    best = order[first]
+    cat = uniq - 1
+    features[cat] = rows[best, :DET_FEATURE_DIM]
+    box = rows[best, _BOX].astype(np.float32)
+    if box.size and float(np.abs(box).max()) > 1.5:
+        box = box / float(image_size)
+    boxes[cat] = np.clip(box, 0.0, 1.0)
+    scores[cat] = np.clip(rows[best, _SCORE], 0.0, 1.0)
+    return features, boxes, scores
+
+
+# ----------------------------------------------------------------------------------------------
+# the scene
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One object instance of a scene: AI2-THOR id ``Type|x|y|z``, its type and position."""
+
+    id: str
+    type: str
+    position: tuple[float, float, float] | None
+
+
+def _object_from_id(object_id: str) -> SceneObject:
+    parts = object_id.split("|")
+    position = None
+    if len(parts) >= 4:
+        try:
+            position = (float(parts[1]), float(parts[2]), float(parts[3]))
+        except ValueError:
+            position = None
+    return SceneObject(id=object_id, type=parts[0], position=position)
+
+
+class OfflineScene:
+    """One scene folder of the offline format, read lazily.
+
+    Args:
+        scene_dir: the folder ``<root>/<scene>``.
+        vocabulary: a :class:`Vocabulary` or the name/path of one (``"ai2thor"``).
+        grid_size: MoveAhead step in metres (0.25 in the field's data).
+        rotate_step: degrees per RotateLeft/Right (45 in the field's data).
+        horizons: the camera horizons an agent can take; LookUp/LookDown fail outside them.
+        image_size: frame side in pixels, to normalise detection boxes stored in pixels.
+    """
+
+    def __init__(
+        self,
+        scene_dir: str | os.PathLike,
+        vocabulary: Vocabulary | str = "ai2thor",
+        grid_size: float = 0.25,
+        rotate_step: int = 45,
+        horizons: tuple[int, ...] = (0, 30),
+        image_size: float = 300.0,
+    ):
+        self.path = Path(scene_dir)
+        self.name = self.path.name
+        self.vocabulary = load_vocabulary(vocabulary) if isinstance(vocabulary, str) else vocabulary
+        self.grid_cm = int(round(grid_size * 100))
+        self.rotate_step = int(rotate_step)
+        self.horizons = tuple(sorted(int(h) for h in horizons))
+        self.image_size = float(image_size)
+        if not self.path.is_dir():
+            raise SceneFormatError(self.name, str(self.path), "scene folder does not exist")
+        for file in (GRAPH_FILE, VISIBILITY_FILE, RESNET_FILE, self.detection_file):
+            if not (self.path / file).is_file():
+                raise SceneFormatError(self.name, file, f"missing (expected {self.path / file}, SPEC §3)")
+        self._loaded = False
+        self._h5: dict[str, object] = {}
+        self._h5_pid: int | None = None
+        self._distances: dict[str, np.ndarray] = {}
+        self._metadata: dict | list | None = None
+
+    def __repr__(self) -> str:
+        return f"OfflineScene({str(self.path)!r}, vocabulary={self.vocabulary.name!r})"
+
+    @property
+    def detection_file(self) -> str:
+        return detection_file(len(self.vocabulary))
+
+    # -- pickling: HDF5 handles never travel; they reopen lazily in the new process -------------
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_h5"] = {}
+        state["_h5_pid"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+
+    def close(self) -> None:
+        """Close the HDF5 files (they reopen on the next read)."""
+        if self._h5_pid == os.getpid():
+            for f in self._h5.values():
+                try:
+                    f.close()
+                except Exception:  # pragma: no cover - closing a dead handle
+                    pass
+        self._h5, self._h5_pid = {}, None
+
+    def __del__(self):  # pragma: no cover - interpreter shutdown order is arbitrary
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def _file(self, file: str):
+        # A handle opened before a fork must not be used in the child (HDF5 is not fork-safe):
+        # forget handles that belong to another process and open fresh ones here.
+        if self._h5_pid != os.getpid():
+            self._h5, self._h5_pid = {}, os.getpid()
+        f = self._h5.get(file)
+        if f is None:
+            import h5py
+
+            path = self.path / file
+            if not path.is_file():
+                raise SceneFormatError(self.name, file, f"missing (expected {path})")
+            try:
+                f = h5py.File(path, "r")
+            except OSError as e:
+                raise SceneFormatError(self.name, file, f"cannot be opened as HDF5 ({e})") from None
+            self._h5[file] = f
+        return f
+
+    def _read(self, file: str, state: str) -> np.ndarray:
+        f = self._file(file)
+        try:
+            ds = f[state]
+        except KeyError:
+            raise SceneFormatError(self.name, file, f"no entry for state {state!r}") from None
+        return ds[()]
+
+    # -- graph and visibility (parsed once, on first use) ---------------------------------------
+
+    def _json(self, file: str):
+        path = self.path / file
+        try:
+            return json.loads(path.read_text())
+        except FileNotFoundError:
+            raise SceneFormatError(self.name, file, f"missing (expected {path})") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise SceneFormatError(self.name, file, f"not valid JSON ({e})") from None
+
+    def _load(self) -> None:
+        if self._loaded:
+            return
+        graph = self._json(GRAPH_FILE)
+        if not isinstance(graph, dict) or "nodes" not in graph:
+            raise SceneFormatError(self.name, GRAPH_FILE, "expected networkx node-link JSON with 'nodes' and 'links'")
+        # networkx >= 3.4 may write "edges" instead of the classic "links".
+        links = graph.get("links", graph.get("edges"))
+        if links is None:
+            raise SceneFormatError(self.name, GRAPH_FILE, "expected node-link JSON with a 'links' list")
+        keys: list[str] = []
+        cells: dict[tuple[int, int, int, int], int] = {}
+        for node in graph["nodes"]:
+            key = node.get("id") if isinstance(node, dict) else None
+            try:
+                cell = _cell(*parse_state_key(key))
+            except ValueError as e:
+                raise SceneFormatError(self.name, GRAPH_FILE, f"malformed node: {e}") from None
+            if cell in cells:
+                raise SceneFormatError(self.name, GRAPH_FILE, f"duplicate state {key!r}")
+            cells[cell] = len(keys)
+            keys.append(key)
+        index = {k: i for i, k in enumerate(keys)}
+        edges: set[tuple[int, int]] = set()
+        directed = bool(graph.get("directed", True))
+        for link in links:
+            try:
+                u, v = index[link["source"]], index[link["target"]]
+            except (KeyError, TypeError):
+                raise SceneFormatError(self.name, GRAPH_FILE, f"link {link!r} does not join two listed nodes") from None
+            edges.add((u, v))
+            if not directed:  # the field loads graphs with .to_directed()
+                edges.add((v, u))
+
+        # (S, 5) next-state table; a failed action maps a state to itself.
+        num = len(keys)
+        table = np.tile(np.arange(num, dtype=np.int32)[:, None], (1, NUM_MOVES))
+        for i, key in enumerate(keys):
+            x, z, rot, hor = _cell(*parse_state_key(key))
+            dx, dz = move_ahead_delta(rot, self.grid_cm)
+            candidates = {
+                MOVE_AHEAD: (x + dx, z + dz, rot, hor),
+                ROTATE_LEFT: (x, z, (rot - self.rotate_step) % 360, hor),
+                ROTATE_RIGHT: (x, z, (rot + self.rotate_step) % 360, hor),
+                LOOK_UP: (x, z, rot, hor - 30),
+                LOOK_DOWN: (x, z, rot, hor + 30),
+            }
+            for action, cell in candidates.items():
+                if action in (LOOK_UP, LOOK_DOWN) and cell[3] not in self.horizons:
+                    continue  # LookUp at 0 / LookDown at 30 fail (SPEC §2)
+                j = cells.get(cell)
+                if j is not None and (i, j) in edges:
+                    table[i, action] = j
+
+        visible = self._json(VISIBILITY_FILE)
+        if not isinstance(visible, dict):
+            raise SceneFormatError(self.name, VISIBILITY_FILE, "expected a JSON object objectId -> [state keys]")
+        visible_states: dict[str, np.ndarray] = {}
+        for object_id, states in visible.items():
+            if not isinstance(states, list):
+                raise SceneFormatError(self.name, VISIBILITY_FILE, f"{object_id!r}: expected a list of state keys")
+            idx = []
+            for key in states:
+                try:
+                    cell = _cell(*parse_state_key(key))
+                except ValueError as e:
+                    raise SceneFormatError(self.name, VISIBILITY_FILE, f"{object_id!r}: {e}") from None
+                # States outside the graph (e.g. horizons the agent cannot take) are not reachable.
+                if cell in cells:
+                    idx.append(cells[cell])
+            visible_states[object_id] = np.unique(np.asarray(idx, dtype=np.int64))
+
+        self._keys = tuple(keys)
+        self._index = index
+        self._cells = cells
+        self._table = table
+        self._visible_states = visible_states
+        self._objects = tuple(_object_from_id(o) for o in sorted(visible))
+        # Per state, the ids visible there (inverse of the map), for visible_objects().
+        at: list[list[str]] = [[] for _ in range(num)]
+        for object_id, idx in visible_states.items():
+            for i in idx.tolist():
+                at[i].append(object_id)
+        self._visible_at = tuple(tuple(sorted(a)) for a in at)
+        self._loaded = True
+
+    # -- public API ------------------------------------------------------------------------------
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """All state keys of the graph, in graph order."""
+        self._load()
+        return self._keys
+
+    @property
+    def num_states(self) -> int:
+        return len(self.states)
+
+    def state_index(self, state: str) -> int:
+        """Index of a state key (tolerant of float formatting, e.g. ``-0.00`` vs ``0.00``)."""
+        self._load()
+        i = self._index.get(state)
+        if i is None:
+            try:
+                i = self._cells.get(_cell(*parse_state_key(state)))
+            except ValueError as e:
+                raise ValueError(f"scene {self.name!r}: {e}") from None
+            if i is None:
+                raise ValueError(f"scene {self.name!r}: state {state!r} is not in {GRAPH_FILE}")
+        return i
+
+    @property
+    def transition_table(self) -> np.ndarray:
+        """``(S, 5)`` int32: next state index per (state, navigation action); self on failure."""
+        self._load()
+        return self._table
+
+    def transition(self, state: str, action: int | str) -> str:
+        """The state after ``action`` (index into ``ACTIONS`` or its name); the same state when it
+        fails (wall, edge missing from the graph, LookUp at 0, LookDown at 30) or for Done."""
+        a = ACTIONS.index(action) if isinstance(action, str) else int(action)
+        if not 0 <= a < len(ACTIONS):
+            raise ValueError(f"action must be 0..{len(ACTIONS) - 1} or one of {ACTIONS}, got {action!r}")
+        i = self.state_index(state)
+        return self._keys[i] if a >= NUM_MOVES else self._keys[int(self._table[i, a])]
+
+    def neighbours(self, state: str) -> dict[str, str]:
+        """Action name -> next state, for the navigation actions that succeed from ``state``."""
+        i = self.state_index(state)
+        return {ACTIONS[a]: self._keys[int(j)] for a, j in enumerate(self._table[i]) if j != i}
+
+    @property
+    def start_states(self) -> np.ndarray:
+        """Indices of states with horizon 0 (the field's start states)."""
+        self._load()
+        return np.asarray([i for i, c in enumerate(self._cells) if c[3] == 0], dtype=np.int64)
+
+    @property
+    def objects(self) -> tuple[SceneObject, ...]:
+        """Object instances of the scene (ids of the visibility map; ``Type|x|y|z``)."""
+        self._load()
+        return self._objects
+
+    def categories_present(self) -> tuple[str, ...]:
+        """Vocabulary categories with at least one instance in the scene, in vocabulary order."""
+        types = {o.type for o in self.objects}
+        return tuple(c for c in self.vocabulary.categories if c in types)
+
+    def visible_objects(self, state: str) -> tuple[str, ...]:
+        """Object ids visible (in view, within 1.5 m) at ``state``."""
+        return self._visible_at[self.state_index(state)]
+
+    def visible_categories(self, state: str) -> frozenset[str]:
+        return frozenset(o.split("|")[0] for o in self.visible_objects(state))
+
+    def goal_states(self, category: str) -> np.ndarray:
+        """Indices of states where any instance of ``category`` is visible (sorted)."""
+        self.vocabulary.index(category)
+        self._load()
+        parts = [idx for oid, idx in self._visible_states.items() if oid.split("|")[0] == category]
+        return np.unique(np.concatenate(parts)) if parts else np.zeros((0,), np.int64)
+
+    def is_visible(self, state: str, category: str) -> bool:
+        """Success test of SPEC §2: an instance of ``category`` is visible at ``state``."""
+        return category in self.visible_categories(state)
+
+    def distances(self, category: str) -> np.ndarray:
+        """``(S,)`` int32: fewest actions from each state to a state where ``category`` is visible;
+        -1 where none is reachable. One multi-source BFS over the reversed transitions, cached."""
+        d = self._distances.get(category)
+        if d is not None:
+            return d
+        goals = self.goal_states(category)
+        table = self._table
+        num = len(self._keys)
+        # Reverse adjacency as CSR: predecessors of j are src[ptr[j]:ptr[j+1]].
+        src = np.repeat(np.arange(num, dtype=np.int64), NUM_MOVES)
+        dst = table.reshape(-1).astype(np.int64)
+        moving = src != dst
+        src, dst = src[moving], dst[moving]
+        order = np.argsort(dst, kind="stable")
+        src, dst = src[order], dst[order]
+        ptr = np.searchsorted(dst, np.arange(num + 1))
+        d = np.full(num, -1, dtype=np.int32)
+        d[goals] = 0
+        queue = deque(goals.tolist())
+        src_list, ptr_list = src.tolist(), ptr.tolist()
+        while queue:
+            j = queue.popleft()
+            nd = d[j] + 1
+            for p in range(ptr_list[j], ptr_list[j + 1]):
+                i = src_list[p]
+                if d[i] < 0:
+                    d[i] = nd
+                    queue.append(i)
+        d.setflags(write=False)
+        self._distances[category] = d
+        return d
+
+    def shortest_path_length(self, state: str, category: str) -> int | None:
+        """SPEC §2's L: nodes on the shortest path from ``state`` to a state where ``category`` is
+        visible (actions + 1, so an optimal episode ending with Done has SPL 1); None if unreachable."""
+        d = int(self.distances(category)[self.state_index(state)])
+        return None if d < 0 else d + 1
+
+    def valid_targets(self) -> tuple[str, ...]:
+        """Categories present in the scene that can be reached from some horizon-0 start state."""
+        starts = self.start_states
+        return tuple(c for c in self.categories_present() if np.any(self.distances(c)[starts] >= 0))
+
+    def resnet(self, state: str) -> np.ndarray:
+        """ResNet-18 feature map V, (512, 7, 7) float32."""
+        x = np.asarray(self._read(RESNET_FILE, state))
+        if x.shape not in ((1, *RESNET_SHAPE), RESNET_SHAPE):
+            raise SceneFormatError(self.name, RESNET_FILE, f"state {state!r}: expected shape (1, 512, 7, 7), got {x.shape}")
+        return x.reshape(RESNET_SHAPE).astype(np.float32, copy=False)
+
+    def detections(self, state: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best instance per category: features (N, 256), boxes (N, 4) in [0, 1], scores (N,)."""
+        rows = np.asarray(self._read(self.detection_file, state), dtype=np.float32)
+        if rows.ndim == 1 and rows.size == 0:
+            rows = rows.reshape(0, DETECTION_COLUMNS)
+        try:
+            return best_per_category(rows, len(self.vocabulary), self.image_size)
+        except ValueError as e:
+            raise SceneFormatError(self.name, self.detection_file, f"state {state!r}: {e}") from None
+
+    @property
+    def has_images(self) -> bool:
+        return (self.path / IMAGES_FILE).is_file()
+
+    def image(self, state: str) -> np.ndarray:
+        """RGB frame (H, W, 3) uint8 from ``images.hdf5`` (optional file)."""
+        x = np.asarray(self._read(IMAGES_FILE, state))
+        if x.ndim != 3 or x.shape[2] != 3:
+            raise SceneFormatError(self.name, IMAGES_FILE, f"state {state!r}: expected (H, W, 3), got {x.shape}")
+        return x.astype(np.uint8, copy=False)
+
+    @property
+    def metadata(self) -> dict:
+        """``metadata.json`` as a dict (``{}`` when absent; a bare object list becomes ``{"objects": [...]}``)."""
+        if self._metadata is None:
+            if not (self.path / METADATA_FILE).is_file():
+                self._metadata = {}
+            else:
+                m = self._json(METADATA_FILE)
+                self._metadata = {"objects": m} if isinstance(m, list) else m if isinstance(m, dict) else {}
+        return self._metadata
+
+    @property
+    def room_type(self) -> str | None:
+        """From the FloorPlan number for AI2-THOR names, else ``metadata.json`` ``room_type``, else
+        a room-type word in the scene name; None when unknown."""
+        room = floorplan_room_type(self.name)
+        if room is None:
+            meta = self.metadata
+            room = meta.get("room_type") or meta.get("roomType") or room_type_from_name(self.name)
+        return room
+
+    def validate(self) -> None:
+        """Check every state of every file (slow on big scenes; the env checks lazily instead)."""
+        for state in self.states:
+            self.resnet(state)
+            self.detections(state)
+        if (self.path / GRID_FILE).is_file():
+            grid = self._json(GRID_FILE)
+            if not isinstance(grid, list) or any(not isinstance(p, dict) or not {"x", "z"} <= set(p) for p in grid):
+                raise SceneFormatError(self.name, GRID_FILE, "expected a list of {x, y, z} points")
