@@ -1,0 +1,5 @@
+# Table V: all-22 order with 10% of symmetric off-diagonal prior entries replaced by U[0,1].
+model:
+  config:
+    prior_noise: 0.10
+    prior_noise_seed: 0
