@@ -102,6 +102,8 @@ class ModelConfig:
         need(self.d_model % self.attention_heads == 0, "attention_heads", f"a divisor of d_model={self.d_model}")
         need(not (self.memory_mode == "stream" and self.sequence_model == "transformer"), "memory_mode",
              "'window' or 'write_back' with sequence_model='transformer' (stream carries Mamba scan states)")
+        need(not (self.memory_mode == "stream" and self.temporal_order == "reversed"), "memory_mode",
+             "'window' or 'write_back' with temporal_order='reversed' (a stream scans past -> current only)")
 
     def to_dict(self) -> dict:
         return asdict(self)

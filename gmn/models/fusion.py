@@ -1,0 +1,77 @@
+"""Target-conditioned spatial-temporal fusion (paper §IV-C).
+
+    q = W_text · e_{i*}                                       (B, d)
+    H_i = MHA(q, M[:, i], M[:, i])  for every object i        (B, N, d), unfilled slots masked
+    G = MLP(H): d → 128 → 49, reshaped                         (B, N, 7, 7)
+    V' = ReLU(Conv1×1(V)): 512 → 64                            (B, 64, 7, 7)
+    a = Linear(6, 10)(prev_action one-hot), tiled 7×7          (B, 10, 7, 7)
+    z = ReLU(Conv1×1(concat(V', G, a)))  → 64×7×7 → flatten    (B, 3136)
+
+The attention is written out (q/k/v Linear + softmax) so masking is explicit and ONNX export is
+plain ops. *Decisions*: the target query passes W_text and then the usual query projection of
+multi-head attention; the final 1×1 conv is followed by a ReLU (the field's SAVN/HOZ code base).
+Without the graph (baseline, Table IV row 1) G is absent and the conv reads 64 + 10 channels.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from gmn.models.config import ModelConfig
+from gmn.models.sequence import masked_softmax
+
+
+class TargetAttention(nn.Module):
+    """Multi-head cross-attention of one query per row over each object's track."""
+
+    def __init__(self, d_model: int, embed_dim: int, heads: int) -> None:
+        super().__init__()
+        self.heads = heads
+        self.text_proj = nn.Linear(embed_dim, d_model)  # W_text
+        self.q_proj = nn.Linear(d_model, d_model)
+        self.k_proj = nn.Linear(d_model, d_model)
+        self.v_proj = nn.Linear(d_model, d_model)
+        self.out_proj = nn.Linear(d_model, d_model)
+
+    def forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
+        """target_text (B, k) = e_{i*}; memory (B, T, N, d); valid (B, T) -> H (B, N, d)."""
+        b, t, n, d = memory.shape
+        h, dh = self.heads, d // self.heads
+        q = self.q_proj(self.text_proj(target_text)).view(b, 1, h, 1, dh)  # (B, 1, h, 1, dh)
+        tracks = memory.transpose(1, 2)  # (B, N, T, d)
+        k = self.k_proj(tracks).view(b, n, t, h, dh).transpose(2, 3)  # (B, N, h, T, dh)
+        v = self.v_proj(tracks).view(b, n, t, h, dh).transpose(2, 3)
+        scores = (q * k).sum(-1) / dh**0.5  # (B, N, h, T)
+        weights = masked_softmax(scores, (valid > 0).view(b, 1, 1, t))
+        out = (weights.unsqueeze(-1) * v).sum(3)  # (B, N, h, dh)
+        return self.out_proj(out.reshape(b, n, d))
+
+
+class Fusion(nn.Module):
+    """H, V and the previous action -> the LSTM input z (B, fusion_channels · 49)."""
+
+    def __init__(self, config: ModelConfig, num_nodes: int) -> None:
+        super().__init__()
+        self.graph = config.graph
+        self.visual = nn.Conv2d(512, config.visual_channels, kernel_size=1)
+        self.action = nn.Linear(config.num_actions, config.action_embedding)
+        in_channels = config.visual_channels + config.action_embedding
+        if config.graph:
+            self.node_map = nn.Sequential(nn.Linear(config.d_model, 128), nn.ReLU(), nn.Linear(128, 49))  # H -> G
+            in_channels += num_nodes
+        self.pointwise = nn.Conv2d(in_channels, config.fusion_channels, kernel_size=1)
+
+    def forward(self, resnet: Tensor, prev_action: Tensor, attended: Optional[Tensor]) -> Tensor:
+        """resnet (B, 512, 7, 7); prev_action (B, A) one-hot; attended H (B, N, d) or None."""
+        b = resnet.shape[0]
+        parts = [F.relu(self.visual(resnet))]  # (B, 64, 7, 7)
+        if self.graph:
+            parts.append(self.node_map(attended).view(b, -1, 7, 7))  # G: (B, N, 7, 7)
+        a = self.action(prev_action)  # (B, 10)
+        parts.append(a.view(b, -1, 1, 1).expand(-1, -1, 7, 7))  # tiled (B, 10, 7, 7)
+        z = F.relu(self.pointwise(torch.cat(parts, dim=1)))  # (B, 64, 7, 7)
+        return z.flatten(1)  # (B, 3136)

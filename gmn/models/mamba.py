@@ -1,0 +1,191 @@
+"""Pure-PyTorch selective state-space block (Mamba), a drop-in for ``mamba_ssm``'s ``Mamba``.
+
+Parameter names, shapes and initialisation follow ``mamba_ssm.modules.mamba_simple.Mamba``
+(``in_proj, conv1d, x_proj, dt_proj, A_log, D, out_proj``), so state dicts interchange with
+mamba-ssm. Unlike mamba-ssm:
+
+- ``forward`` runs on any device with a sequential reference scan (``selective_scan_ref``
+  semantics); when mamba-ssm is installed and the input lives on CUDA its fused selective-scan
+  kernel is used instead (optional extra ``mamba``, never required).
+- ``step`` is *pure*: it returns new state tensors instead of ``copy_``-ing into a cache, so it
+  traces and exports to ONNX.
+- ``scan(x, state, valid)`` continues from a given ``(conv_state, ssm_state)`` and returns the final
+  state, so a sequence can be split anywhere between ``scan`` and ``step`` calls.
+- ``valid`` (B, L) marks real tokens; a token with ``valid = 0`` is zeroed at the input and its
+  step size Δ is set to 0, so the SSM state passes it unchanged (exp(0·A) = 1, Δ·B·u = 0) and its
+  output is 0. Leading invalid tokens (unfilled FIFO slots) are therefore exactly equivalent to the
+  sequence starting at the first valid token.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+try:  # optional fused kernel (pip install gmn[mamba]); it needs CUDA.
+    from mamba_ssm.ops.selective_scan_interface import selective_scan_fn as _fused_selective_scan
+except Exception:  # ImportError, or a broken CUDA build: fall back to the reference scan
+    _fused_selective_scan = None
+
+
+class MambaState(NamedTuple):
+    """Recurrent state of one Mamba block for a batch of sequences."""
+
+    conv: Tensor  # (B, d_inner, d_conv - 1): the last d_conv - 1 conv inputs
+    ssm: Tensor  # (B, d_inner, d_state)
+
+
+class Mamba(nn.Module):
+    """Selective SSM block (Gu & Dao 2023), mamba_ssm's ``Mamba`` parameterisation."""
+
+    def __init__(
+        self,
+        d_model: int,
+        d_state: int = 16,
+        d_conv: int = 4,
+        expand: int = 2,
+        dt_rank: int | str = "auto",
+        dt_min: float = 0.001,
+        dt_max: float = 0.1,
+        dt_init: str = "random",
+        dt_scale: float = 1.0,
+        dt_init_floor: float = 1e-4,
+        conv_bias: bool = True,
+        bias: bool = False,
+        use_fast_path: bool = True,
+    ) -> None:
+        super().__init__()
+        if d_conv < 2:
+            raise ValueError(f"Mamba d_conv={d_conv}: expected an integer >= 2")
+        self.d_model = d_model
+        self.d_state = d_state
+        self.d_conv = d_conv
+        self.expand = expand
+        self.d_inner = int(expand * d_model)
+        self.dt_rank = math.ceil(d_model / 16) if dt_rank == "auto" else int(dt_rank)
+        self.use_fast_path = use_fast_path
+
+        self.in_proj = nn.Linear(d_model, self.d_inner * 2, bias=bias)
+        # Depthwise causal conv; padding d_conv - 1 as in mamba_ssm (we apply the padding ourselves
+        # from the carried conv state, so the module attribute only keeps the checkpoint layout).
+        self.conv1d = nn.Conv1d(
+            self.d_inner, self.d_inner, kernel_size=d_conv, groups=self.d_inner, padding=d_conv - 1, bias=conv_bias
+        )
+        self.act = nn.SiLU()
+        self.x_proj = nn.Linear(self.d_inner, self.dt_rank + 2 * d_state, bias=False)
+        self.dt_proj = nn.Linear(self.dt_rank, self.d_inner, bias=True)
+
+        # dt_proj weight: keep the variance of dt at init independent of dt_rank.
+        dt_init_std = self.dt_rank**-0.5 * dt_scale
+        if dt_init == "constant":
+            nn.init.constant_(self.dt_proj.weight, dt_init_std)
+        elif dt_init == "random":
+            nn.init.uniform_(self.dt_proj.weight, -dt_init_std, dt_init_std)
+        else:
+            raise ValueError(f"Mamba dt_init={dt_init!r}: expected 'random' or 'constant'")
+        # dt bias: softplus(bias) is log-uniform in [dt_min, dt_max], so each channel starts with
+        # its own time scale; the bias is the inverse softplus of that dt.
+        dt = torch.exp(torch.rand(self.d_inner) * (math.log(dt_max) - math.log(dt_min)) + math.log(dt_min))
+        dt = dt.clamp(min=dt_init_floor)
+        inv_dt = dt + torch.log(-torch.expm1(-dt))
+        with torch.no_grad():
+            self.dt_proj.bias.copy_(inv_dt)
+        self.dt_proj.bias._no_reinit = True  # tell model-wide init loops not to zero this bias
+
+        # S4D-real initialisation: A = -(1..d_state) per channel, stored as log for positivity.
+        A = torch.arange(1, d_state + 1, dtype=torch.float32).repeat(self.d_inner, 1)  # (d_inner, d_state)
+        self.A_log = nn.Parameter(torch.log(A))
+        self.A_log._no_weight_decay = True
+        self.D = nn.Parameter(torch.ones(self.d_inner))  # skip connection
+        self.D._no_weight_decay = True
+        self.out_proj = nn.Linear(self.d_inner, d_model, bias=bias)
+
+    # -- state ---------------------------------------------------------------------------------
+    def init_state(self, batch_size: int, device=None, dtype=torch.float32) -> MambaState:
+        """Zero state: equivalent to the zero padding of a sequence start."""
+        return MambaState(
+            torch.zeros(batch_size, self.d_inner, self.d_conv - 1, device=device, dtype=dtype),
+            torch.zeros(batch_size, self.d_inner, self.d_state, device=device, dtype=dtype),
+        )
+
+    # -- sequence --------------------------------------------------------------------------------
+    def forward(self, x: Tensor, valid: Optional[Tensor] = None) -> Tensor:
+        """x (B, L, d_model) -> y (B, L, d_model), from a zero state."""
+        return self.scan(x, None, valid)[0]
+
+    def scan(
+        self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None
+    ) -> tuple[Tensor, MambaState]:
+        """Scan x (B, L, d_model) from ``state`` (zero if None); returns (y (B, L, d_model), final state).
+
+        ``valid`` (B, L) float/bool: tokens with 0 are skipped (see module docstring).
+        """
+        batch, length, _ = x.shape
+        fresh = state is None  # the fused kernel has no initial-state input
+        if state is None:
+            state = self.init_state(batch, device=x.device, dtype=x.dtype)
+        if valid is not None:
+            valid = valid.to(x.dtype)
+            x = x * valid.unsqueeze(-1)
+        xz = self.in_proj(x).transpose(1, 2)  # (B, 2*d_inner, L)
+        u, z = xz.chunk(2, dim=1)  # (B, d_inner, L) each
+        # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
+        # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
+        u_pad = torch.cat([state.conv, u], dim=2)  # (B, d_inner, L + d_conv - 1)
+        new_conv = u_pad[:, :, -(self.d_conv - 1):]
+        u = self.act(F.conv1d(u_pad, self.conv1d.weight, self.conv1d.bias, groups=self.d_inner))  # (B, d_inner, L)
+
+        x_dbl = self.x_proj(u.transpose(1, 2))  # (B, L, dt_rank + 2*d_state)
+        dt, B, C = torch.split(x_dbl, [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        dt = F.softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, L, d_inner)
+        if valid is not None:
+            dt = dt * valid.unsqueeze(-1)  # Δ = 0: state passes the token unchanged
+        A = -torch.exp(self.A_log.float())  # (d_inner, d_state)
+
+        if fresh and self._fused_ok(x):
+            y, last = _fused_selective_scan(
+                u.contiguous(), dt.transpose(1, 2).contiguous(), A, B.transpose(1, 2).contiguous(),
+                C.transpose(1, 2).contiguous(), self.D.float(), z=z.contiguous(), delta_bias=None,
+                delta_softplus=False, return_last_state=True,
+            )
+            return self.out_proj(y.transpose(1, 2)), MambaState(new_conv, last)
+
+        # Reference scan (selective_scan_ref): h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t.
+        u_t = u.transpose(1, 2)  # (B, L, d_inner)
+        dA = torch.exp(dt.unsqueeze(-1) * A)  # (B, L, d_inner, d_state)
+        dBu = (dt * u_t).unsqueeze(-1) * B.unsqueeze(2)  # (B, L, d_inner, d_state)
+        h = state.ssm
+        ys = []
+        for t in range(length):
+            h = dA[:, t] * h + dBu[:, t]
+            ys.append(torch.einsum("bdn,bn->bd", h, C[:, t]))
+        y = torch.stack(ys, dim=1)  # (B, L, d_inner)
+        y = (y + u_t * self.D) * self.act(z.transpose(1, 2))
+        return self.out_proj(y), MambaState(new_conv, h)
+
+    def _fused_ok(self, x: Tensor) -> bool:
+        # The fused kernel is a speed path only: never while tracing/exporting, never on CPU.
+        return (
+            self.use_fast_path and _fused_selective_scan is not None and x.is_cuda
+            and not torch.jit.is_tracing() and not torch.compiler.is_compiling()
+        )
+
+    # -- one token -------------------------------------------------------------------------------
+    def step(self, x: Tensor, state: MambaState) -> tuple[Tensor, MambaState]:
+        """One token x (B, d_model) -> (y (B, d_model), new state). Pure: no in-place writes."""
+        u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, d_inner) each
+        window = torch.cat([state.conv, u.unsqueeze(-1)], dim=-1)  # (B, d_inner, d_conv)
+        u = (window * self.conv1d.weight[:, 0, :]).sum(-1)  # (B, d_inner)
+        if self.conv1d.bias is not None:
+            u = u + self.conv1d.bias
+        u = self.act(u)
+        dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        dt = F.softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, d_inner)
+        A = -torch.exp(self.A_log.float())
+        h = torch.exp(dt.unsqueeze(-1) * A) * state.ssm + (dt * u).unsqueeze(-1) * B.unsqueeze(1)  # (B, d_inner, d_state)
+        y = (torch.einsum("bdn,bn->bd", h, C) + u * self.D) * self.act(z)
+        return self.out_proj(y), MambaState(window[:, :, 1:], h)

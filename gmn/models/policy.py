@@ -1,0 +1,192 @@
+"""``GraphMambaNavPolicy``: spatial graph → temporal scan → fusion → LSTM actor-critic (paper §IV).
+
+    obs_t ──► SpatialGraph ──► X_t ──► TemporalScan (FIFO M) ──► TargetAttention ──► H
+                                                                                    │
+    V_t, prev action ───────────────────────────────────────────────► Fusion ◄─────┘
+                                                                        │ z (3136)
+                                                  LSTM(3136, 512, 2) ──►  actor (6), critic (1)
+
+``step`` is the one function that runs everywhere — in the rollout, inside ``forward_sequence`` for
+the update (cleanrl style: the same code, so the two cannot drift apart), and in the ONNX export.
+It is pure (state in, new state out), has no Python branches on tensor values or shapes (only on
+the configuration), and leaves ``prev_action`` as it found it: the caller writes the chosen action
+with ``state.with_action(action)``.
+
+Input checking lives in ``validate_obs`` / ``forward_sequence`` / ``act``, outside the traced path.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from gmn.models.config import ModelConfig
+from gmn.models.fusion import Fusion, TargetAttention
+from gmn.models.spatial import SpatialGraph
+from gmn.models.state import PolicyState, field_shapes
+from gmn.models.temporal import TemporalScan
+from gmn.observation import DET_FEATURE_DIM, RESNET_SHAPE
+
+OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
+
+
+def _obs_shapes(num_nodes: int) -> dict[str, tuple[int, ...]]:
+    return {
+        "resnet": RESNET_SHAPE,
+        "det_features": (num_nodes, DET_FEATURE_DIM),
+        "det_boxes": (num_nodes, 4),
+        "det_scores": (num_nodes,),
+        "target": (),
+    }
+
+
+def validate_obs(obs: dict[str, Tensor], num_nodes: int, lead: int = 1) -> None:
+    """Raise ValueError naming the offending key unless obs matches the observation contract.
+
+    ``lead`` is the number of leading dims: 1 for a batch (B, ...), 2 for a sequence (L, B, ...).
+    Checks: every key present, shapes (leading dims consistent across keys), float keys finite,
+    ``target`` integer in [0, num_nodes).
+    """
+    if not isinstance(obs, dict):
+        raise ValueError(f"obs: expected a dict with keys {list(OBS_KEYS)}, got {type(obs).__name__}")
+    missing = [k for k in OBS_KEYS if k not in obs]
+    if missing:
+        raise ValueError(f"obs: missing keys {missing} (expected {list(OBS_KEYS)})")
+    leading = None
+    names = "(L, B, " if lead == 2 else "(B, "
+    for key, shape in _obs_shapes(num_nodes).items():
+        x = obs[key]
+        if not isinstance(x, Tensor):
+            raise ValueError(f"obs[{key!r}]: expected a torch.Tensor, got {type(x).__name__}")
+        expected = names + ", ".join(str(s) for s in shape) + ")" if shape else names.rstrip(", ") + ")"
+        if x.dim() != lead + len(shape) or tuple(x.shape[lead:]) != shape:
+            raise ValueError(f"obs[{key!r}]: expected shape {expected}, got {tuple(x.shape)}")
+        if leading is None:
+            leading = tuple(x.shape[:lead])
+        elif tuple(x.shape[:lead]) != leading:
+            raise ValueError(f"obs[{key!r}]: leading dims {tuple(x.shape[:lead])} differ from obs['resnet']'s {leading}")
+        if key == "target":
+            if x.dtype.is_floating_point or x.dtype == torch.bool:
+                raise ValueError(f"obs['target']: expected an integer tensor (int64), got {x.dtype}")
+            if x.numel() and (int(x.min()) < 0 or int(x.max()) >= num_nodes):
+                raise ValueError(f"obs['target']: expected indices in [0, {num_nodes}), got min {int(x.min())} max {int(x.max())}")
+        else:
+            if not x.dtype.is_floating_point:
+                raise ValueError(f"obs[{key!r}]: expected a floating tensor (float32), got {x.dtype}")
+            if not torch.isfinite(x).all():
+                raise ValueError(f"obs[{key!r}]: contains NaN or inf")
+
+
+class GraphMambaNavPolicy(nn.Module):
+    """Graph-MambaNav encoder + LSTM actor-critic.
+
+    Args:
+        config: the model configuration.
+        text_embeddings: E (N, k), category text embeddings in vocabulary order (a fixed buffer).
+        affinity: A (N, N), the symmetric affinity prior in vocabulary order (node order; edge init).
+    """
+
+    def __init__(self, config: ModelConfig, text_embeddings: Tensor, affinity: Tensor) -> None:
+        super().__init__()
+        text_embeddings = torch.as_tensor(text_embeddings, dtype=torch.float32)
+        affinity = torch.as_tensor(affinity, dtype=torch.float32)
+        if text_embeddings.dim() != 2:
+            raise ValueError(f"text_embeddings: expected shape (N, k), got {tuple(text_embeddings.shape)}")
+        n, k = text_embeddings.shape
+        if tuple(affinity.shape) != (n, n):
+            raise ValueError(f"affinity: expected shape ({n}, {n}) to match text_embeddings (N={n}), got {tuple(affinity.shape)}")
+        if not (torch.isfinite(text_embeddings).all() and torch.isfinite(affinity).all()):
+            raise ValueError("text_embeddings / affinity: contain NaN or inf")
+        self.config = config
+        self.num_nodes = n
+        self.register_buffer("text_embeddings", text_embeddings.clone())  # E (N, k), frozen
+        if config.graph:
+            self.spatial = SpatialGraph(config, k, affinity)
+            self.temporal = TemporalScan(config)
+            self.attention = TargetAttention(config.d_model, k, config.attention_heads)
+        self.fusion = Fusion(config, n)
+        self.lstm = nn.LSTM(config.fusion_channels * 49, config.lstm_hidden, num_layers=config.lstm_layers)
+        self.actor = nn.Linear(config.lstm_hidden, config.num_actions)
+        self.critic = nn.Sequential(nn.Linear(config.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 1))
+
+    # -- state -----------------------------------------------------------------------------------
+    def initial_state(self, batch_size: int, device=None) -> PolicyState:
+        """The zero state of ``batch_size`` rows (on the policy's device unless given)."""
+        if device is None:
+            device = self.text_embeddings.device
+        return PolicyState.zeros(self.config, batch_size, self.num_nodes, device=device)
+
+    def validate_state(self, state: PolicyState, batch_size: int) -> None:
+        """ValueError naming the field unless state matches this policy at ``batch_size``."""
+        if not isinstance(state, PolicyState):
+            raise ValueError(f"state: expected a PolicyState, got {type(state).__name__}")
+        for (name, shape), t in zip(field_shapes(self.config, batch_size, self.num_nodes).items(), state):
+            if tuple(t.shape) != shape:
+                raise ValueError(f"state.{name}: expected shape {shape}, got {tuple(t.shape)}")
+
+    # -- one step (the exported function) ---------------------------------------------------------
+    def step(self, obs: dict[str, Tensor], state: PolicyState) -> tuple[Tensor, Tensor, PolicyState]:
+        """obs: dict of (B, ...) tensors; returns logits (B, A), value (B,), new state. Pure."""
+        target = obs["target"]
+        memory, valid, conv, ssm = state.memory, state.memory_valid, state.scan_conv, state.scan_ssm
+        attended = None
+        if self.config.graph:
+            x_t = self.spatial(self.text_embeddings, obs["det_features"], obs["det_boxes"], obs["det_scores"], target)
+            read, memory, valid, conv, ssm = self.temporal(x_t, memory, valid, conv, ssm)  # read (B, T, N, d)
+            attended = self.attention(self.text_embeddings.index_select(0, target), read, valid)  # H (B, N, d)
+        z = self.fusion(obs["resnet"], state.prev_action, attended)  # (B, 3136)
+        h0 = state.lstm_h.transpose(0, 1).contiguous()  # (layers, B, H)
+        c0 = state.lstm_c.transpose(0, 1).contiguous()
+        out, (h, c) = self.lstm(z.unsqueeze(0), (h0, c0))  # out (1, B, H)
+        out = out.squeeze(0)
+        logits = self.actor(out)  # (B, A)
+        value = self.critic(out).squeeze(-1)  # (B,)
+        new_state = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, state.prev_action)
+        return logits, value, new_state
+
+    # -- sequences (the update) -------------------------------------------------------------------
+    def forward_sequence(
+        self, obs_seq: dict[str, Tensor], actions: Tensor, dones: Tensor, state0: PolicyState
+    ) -> tuple[Tensor, Tensor, PolicyState]:
+        """Replay a rollout. obs_seq: dict of (L, B, ...); actions (L, B) int64 taken at each step;
+        dones (L, B) float, 1 where a new episode starts at step t (state reset before step t).
+
+        Returns logits (L, B, A), values (L, B) and the state after the last step (including the
+        last action). Equals: for t: reset(dones[t]); step(obs[t]); with_action(actions[t]).
+        """
+        validate_obs(obs_seq, self.num_nodes, lead=2)
+        length, batch = obs_seq["target"].shape
+        for name, x in (("actions", actions), ("dones", dones)):
+            if not isinstance(x, Tensor) or tuple(x.shape) != (length, batch):
+                got = tuple(x.shape) if isinstance(x, Tensor) else type(x).__name__
+                raise ValueError(f"{name}: expected shape (L, B) = ({length}, {batch}), got {got}")
+        if actions.dtype.is_floating_point or (actions.numel() and (int(actions.min()) < 0 or int(actions.max()) >= self.config.num_actions)):
+            raise ValueError(f"actions: expected int64 indices in [0, {self.config.num_actions})")
+        if not torch.isfinite(dones.float()).all():
+            raise ValueError("dones: contains NaN or inf")
+        self.validate_state(state0, batch)
+        state = state0
+        logits, values = [], []
+        for t in range(length):
+            state = state.reset(dones[t])
+            logit_t, value_t, state = self.step({k: obs_seq[k][t] for k in OBS_KEYS}, state)
+            state = state.with_action(actions[t])
+            logits.append(logit_t)
+            values.append(value_t)
+        return torch.stack(logits), torch.stack(values), state
+
+    # -- convenience for rollouts / evaluation ----------------------------------------------------
+    def act(self, obs: dict[str, Tensor], state: PolicyState, deterministic: bool = False,
+            generator: Optional[torch.Generator] = None) -> tuple[Tensor, Tensor, Tensor, PolicyState]:
+        """Validate, step, choose an action. Returns (action (B,), logits, value, state with the action)."""
+        validate_obs(obs, self.num_nodes)
+        self.validate_state(state, obs["target"].shape[0])
+        logits, value, state = self.step(obs, state)
+        if deterministic:
+            action = logits.argmax(-1)
+        else:
+            action = torch.multinomial(F.softmax(logits, -1), 1, generator=generator).squeeze(-1)
+        return action, logits, value, state.with_action(action)

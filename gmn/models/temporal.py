@@ -1,0 +1,106 @@
+"""Object-track temporal scan over a FIFO memory (paper §IV-B, Alg. 1 lines 15-20).
+
+The memory M (B, T, N, d) holds the last T spatial embeddings in chronological order (oldest
+slot 0, newest slot T-1); ``valid`` (B, T) marks filled slots. Each step pushes X_t at the end
+(``PushBack``), so at an episode start the unfilled slots are the *leading* ones. Per object i the
+track M[:, :, i] is one sequence; ``MambaTime`` scans every track causally (B·N sequences).
+
+Temporal layer (*decision*, paper: ``U ← MambaTime_ℓ(U)``): the mamba_ssm ``Block`` pre-norm
+residual ``U ← U + MambaTime_ℓ(LN(U))``, and a final LayerNorm after the L_t layers so that
+``write_back`` (which rescans its own outputs every step) stays bounded. Unfilled slots are zero
+and skipped by the scan (``Mamba`` ``valid``): a window with k filled slots gives exactly the
+scan of those k steps from a fresh state — so ``window`` and ``stream`` agree for the first T
+steps of an episode (tested).
+
+Modes (``memory_mode``), with A(·) the tensor the target-conditioned attention reads:
+
+- ``window``:     M ← push(M, X_t);           A = Scan(M)   (O(T) per step, M stays raw)
+- ``write_back``: M ← Scan(push(M, X_t));     A = M         (Alg. 1 read literally)
+- ``stream``:     y_t, S ← ScanStep(X_t, S);  M ← push(M, y_t);  A = M   (O(1) scan per step;
+  S = per-track conv/SSM states of every layer, carried in ``PolicyState``; unbounded horizon)
+- ``temporal_scan=False`` (TS off): M ← push(M, X_t); A = M — attention over the raw FIFO.
+
+``temporal_order='reversed'`` (C-P, Table IV row 9) flips each track before the scan and back
+after, so the scan runs current → past (window / write_back only: a stream has no future to
+start from — rejected by ``ModelConfig``).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from gmn.models.config import ModelConfig
+from gmn.models.mamba import MambaState
+from gmn.models.sequence import make_sequence_model
+
+
+def push(memory: Tensor, valid: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
+    """FIFO push: drop slot 0, append x (B, N, d) as slot T-1. memory (B, T, N, d), valid (B, T)."""
+    memory = torch.cat([memory[:, 1:], x.unsqueeze(1)], dim=1)
+    valid = torch.cat([valid[:, 1:], torch.ones_like(valid[:, :1])], dim=1)
+    return memory, valid
+
+
+class TemporalScan(nn.Module):
+    """FIFO memory + L_t MambaTime (or causal Transformer) layers over object tracks."""
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        d = config.d_model
+        self.mixers = nn.ModuleList()
+        self.norms = nn.ModuleList()
+        self.norm_out = None
+        if config.temporal_scan:
+            for _ in range(config.temporal_layers):
+                self.mixers.append(make_sequence_model(
+                    config.sequence_model, d, causal=True, heads=config.attention_heads,
+                    d_state=config.d_state, d_conv=config.d_conv, expand=config.expand))
+                self.norms.append(nn.LayerNorm(d))
+            self.norm_out = nn.LayerNorm(d)
+
+    def scan(self, memory: Tensor, valid: Tensor) -> Tensor:
+        """Scan every track of memory (B, T, N, d) with valid (B, T); returns (B, T, N, d)."""
+        b, t, n, d = memory.shape
+        u = memory.permute(0, 2, 1, 3).reshape(b * n, t, d)  # U = Permute(M): (B·N, T, d)
+        v = valid.unsqueeze(1).expand(b, n, t).reshape(b * n, t)  # (B·N, T)
+        if self.config.temporal_order == "reversed":
+            u, v = u.flip(1), v.flip(1)
+        vf = v.unsqueeze(-1)
+        for norm, mixer in zip(self.norms, self.mixers):
+            u = u + mixer(norm(u) * vf, v)
+        u = self.norm_out(u) * vf  # unfilled slots stay exactly zero
+        if self.config.temporal_order == "reversed":
+            u = u.flip(1)
+        return u.reshape(b, n, t, d).permute(0, 2, 1, 3)  # Permute⁻¹: (B, T, N, d)
+
+    def scan_step(self, x: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """One stream step. x (B, N, d); conv (B, L_t, N, d_inner, d_conv-1); ssm (B, L_t, N, d_inner, d_state)."""
+        b, n, d = x.shape
+        u = x.reshape(b * n, d)
+        new_conv, new_ssm = [], []
+        for layer, (norm, mixer) in enumerate(zip(self.norms, self.mixers)):
+            state = MambaState(conv[:, layer].reshape(b * n, *conv.shape[3:]),
+                               ssm[:, layer].reshape(b * n, *ssm.shape[3:]))
+            y, state = mixer.step(norm(u), state)
+            u = u + y
+            new_conv.append(state.conv.reshape(b, n, *conv.shape[3:]))
+            new_ssm.append(state.ssm.reshape(b, n, *ssm.shape[3:]))
+        return self.norm_out(u).reshape(b, n, d), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
+
+    def forward(self, x: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
+        """x (B, N, d) = X_t. Returns (attended (B, T, N, d), memory, valid, conv, ssm) — the new state."""
+        mode = self.config.memory_mode
+        if not self.config.temporal_scan:
+            memory, valid = push(memory, valid, x)
+            return memory, memory, valid, conv, ssm
+        if mode == "stream":
+            y, conv, ssm = self.scan_step(x, conv, ssm)
+            memory, valid = push(memory, valid, y)
+            return memory, memory, valid, conv, ssm
+        memory, valid = push(memory, valid, x)
+        scanned = self.scan(memory, valid)
+        if mode == "write_back":
+            memory = scanned
+        return scanned, memory, valid, conv, ssm
