@@ -67,7 +67,8 @@ def parse_score(reply: str) -> float:
     lines = [ln.strip() for ln in reply.strip().splitlines() if ln.strip()]
     if not lines:
         raise ValueError("empty reply: expected a score in [0, 1] on the last line")
-    numbers = _NUMBER_RE.findall(lines[-1].replace("**", ""))
+    # Markdown bold and a closing full stop ("**Score: 0.7**.") are not part of the number.
+    numbers = _NUMBER_RE.findall(lines[-1].replace("**", "").rstrip(" .!"))
     if len(numbers) != 1:
         raise ValueError(f"last line {lines[-1]!r}: expected exactly one number, found {len(numbers)}")
     score = float(numbers[0])

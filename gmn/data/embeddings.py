@@ -90,6 +90,9 @@ def load_glove(path: str | Path, words: Iterable[str]) -> dict[str, np.ndarray]:
                 continue
             if dim is None:
                 dim = len(parts) - 1
+            if len(parts) < dim + 1:
+                raise ValueError(f"GloVe file {str(path)!r} line {lineno}: expected a word and {dim} numbers, "
+                                 f"got {len(parts)} fields")
             # Some GloVe tokens contain spaces (". . ." in 840B): the last `dim` fields are the vector.
             token = " ".join(parts[:-dim])
             if token in wanted and token not in exact:
