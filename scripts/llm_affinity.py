@@ -162,6 +162,40 @@ def build_matrix(categories: list[str], answers: dict[tuple[str, str], dict]) ->
     return A
 
 
+def plot_prior(A: np.ndarray, categories: list[str], path: Path, title: str) -> None:
+    """Heatmap of A with its values, beside the per-target relation variance (paper Fig. 5's x-axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gmn.data.priors import relation_variance
+
+    n = len(categories)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(0.55 * n + 4.5, 0.45 * n + 1.5),
+                                 gridspec_kw={"width_ratios": [n, 4]}, constrained_layout=True)
+    im = ax.imshow(A, cmap="viridis", vmin=0.0, vmax=1.0)
+    ax.set_xticks(range(n), categories, rotation=70, ha="right", fontsize=8)
+    ax.set_yticks(range(n), categories, fontsize=8)
+    for i in range(n):
+        for j in range(n):
+            ax.text(j, i, f"{A[i, j]:.2f}"[1:] if A[i, j] < 1 else "1", ha="center", va="center", fontsize=5.5,
+                    color="black" if A[i, j] > 0.6 else "white")
+    ax.set_title(title, fontsize=10)
+    fig.colorbar(im, ax=[ax, bx], shrink=0.6, pad=0.01, label="A[i, j]")
+    rv = relation_variance(A)
+    bx.barh(range(n), rv, color="tab:orange")
+    bx.set_yticks(range(n), [])
+    bx.set_ylim(n - 0.5, -0.5)  # same row order as the heatmap
+    bx.set_xlabel("relation variance\nvar_{j≠i} A[i, j]", fontsize=8)
+    bx.tick_params(axis="x", labelsize=7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    fig.savefig(tmp, dpi=150)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -178,6 +212,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--method", default="one answer per unordered pair to the paper's prompt, "
                    "A[a,b] = A[b,a] = answer, diagonal 1", help="text stored in the output's 'method'")
     p.add_argument("--notes", default="", help="free text stored in the output's 'notes'")
+    p.add_argument("--heatmap", type=Path, default=None, help="also draw the matrix as a PNG heatmap")
     args = p.parse_args(argv)
 
     vocab = load_vocabulary(args.vocabulary)
@@ -213,6 +248,9 @@ def main(argv: list[str] | None = None) -> dict:
     }
     save_prior(args.out, A, vocab, **provenance)
     print(f"wrote {args.out} ({len(cats)}x{len(cats)})")
+    if args.heatmap:
+        plot_prior(A, cats, args.heatmap, f"LLM affinity prior A ({vocab.name}, {len(cats)} categories)")
+        print(f"wrote {args.heatmap}")
     return provenance
 
 

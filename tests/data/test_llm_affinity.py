@@ -96,7 +96,8 @@ def expected_matrix():
 
 def test_full_run_writes_matrix_cache_and_provenance(fake, vocab_file, tmp_path, monkeypatch):
     monkeypatch.setenv("GMN_TEST_KEY", "sk-test")
-    run(fake, vocab_file, tmp_path)
+    run(fake, vocab_file, tmp_path, "--heatmap", str(tmp_path / "A.png"))
+    assert (tmp_path / "A.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(fake.requests) == 6  # one per unordered pair
     assert all(r["path"] == "/v1/chat/completions" and r["auth"] == "Bearer sk-test" for r in fake.requests)
     assert fake.requests[0]["body"]["model"] == "fake-1"
