@@ -1,0 +1,91 @@
+"""Mamba: step loop == forward, scan continues from a state, valid-masking == sequence start."""
+
+import math
+
+import pytest
+import torch
+
+from gmn.models.mamba import Mamba
+
+
+@pytest.mark.parametrize("d_model,expand", [(8, 1), (16, 2), (40, 1), (24, 2)])
+def test_step_loop_equals_forward(d_model, expand):
+    torch.manual_seed(d_model + expand)
+    m = Mamba(d_model, expand=expand)
+    for length in (1, 2, 7, 23, 40):
+        x = torch.randn(3, length, d_model)
+        y = m(x)
+        state = m.init_state(3)
+        ys = []
+        for t in range(length):
+            y_t, state = m.step(x[:, t], state)
+            ys.append(y_t)
+        torch.testing.assert_close(torch.stack(ys, 1), y, atol=1e-5, rtol=0)
+
+
+def test_scan_then_step_continues_and_final_state_matches():
+    torch.manual_seed(0)
+    m = Mamba(16, d_conv=4)
+    x = torch.randn(2, 30, 16)
+    y_full = m(x)
+    y_a, state = m.scan(x[:, :13])
+    ys = [y_a]
+    for t in range(13, 20):
+        y_t, state = m.step(x[:, t], state)
+        ys.append(y_t.unsqueeze(1))
+    y_b, state = m.scan(x[:, 20:], state)
+    ys.append(y_b)
+    torch.testing.assert_close(torch.cat(ys, 1), y_full, atol=1e-5, rtol=0)
+    # final state of one scan == state after the step loop
+    _, s_scan = m.scan(x)
+    s_step = m.init_state(2)
+    for t in range(30):
+        _, s_step = m.step(x[:, t], s_step)
+    torch.testing.assert_close(s_scan.conv, s_step.conv, atol=1e-6, rtol=0)
+    torch.testing.assert_close(s_scan.ssm, s_step.ssm, atol=1e-5, rtol=0)
+
+
+def test_leading_invalid_tokens_equal_a_shorter_sequence():
+    torch.manual_seed(1)
+    m = Mamba(12)
+    x = torch.randn(2, 9, 12)
+    valid = torch.zeros(2, 9)
+    valid[:, 4:] = 1
+    garbage = x.clone()
+    garbage[:, :4] = 100.0  # invalid slots must not leak, whatever they hold
+    y = m(garbage, valid)
+    torch.testing.assert_close(y[:, 4:], m(x[:, 4:]), atol=1e-5, rtol=0)
+    assert y[:, :4].abs().max() == 0
+
+
+def test_step_is_pure():
+    m = Mamba(8)
+    state = m.init_state(2)
+    state = type(state)(torch.randn_like(state.conv), torch.randn_like(state.ssm))
+    before = [t.clone() for t in state]
+    m.step(torch.randn(2, 8), state)
+    for a, b in zip(before, state):
+        assert torch.equal(a, b)
+
+
+def test_parameterisation_matches_mamba_ssm():
+    d = 40
+    m = Mamba(d, d_state=16, d_conv=4, expand=2)
+    d_inner, dt_rank = 80, math.ceil(d / 16)
+    shapes = {k: tuple(v.shape) for k, v in m.state_dict().items()}
+    assert shapes == {
+        "A_log": (d_inner, 16), "D": (d_inner,), "in_proj.weight": (2 * d_inner, d),
+        "conv1d.weight": (d_inner, 1, 4), "conv1d.bias": (d_inner,),
+        "x_proj.weight": (dt_rank + 32, d_inner), "dt_proj.weight": (d_inner, dt_rank), "dt_proj.bias": (d_inner,),
+        "out_proj.weight": (d, d_inner),
+    }
+    assert m.conv1d.padding == (3,)
+    torch.testing.assert_close(m.A_log, torch.log(torch.arange(1, 17.0)).repeat(d_inner, 1))
+    dt = torch.nn.functional.softplus(m.dt_proj.bias)
+    assert dt.min() >= 1e-4 - 1e-7 and dt.max() <= 0.1 + 1e-6
+    assert getattr(m.dt_proj.bias, "_no_reinit", False)
+
+
+def test_bad_d_conv():
+    with pytest.raises(ValueError, match="d_conv"):
+        Mamba(8, d_conv=1)
