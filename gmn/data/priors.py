@@ -224,17 +224,24 @@ def scene_objects(scene_dir: str | Path) -> list[tuple[str, np.ndarray]]:
 
 
 def training_scenes(data_dir: str | Path) -> list[str]:
-    """The training scene names: ``<data_dir>/splits.json``'s ``"train"`` list, else every FloorPlan* dir."""
+    """The training scene names of an offline data root, in the same rules as ``gmn.envs.scenes``.
+
+    ``<data_dir>/splits.json``'s ``"train"`` list when present (our generated benchmark); else the
+    field's FloorPlan rule (``FloorPlan{offset + k}``, k = 1..20 is train), so that the real
+    AI2-THOR offline data's val/test scenes never enter an estimate.
+    """
+    from gmn.envs.scenes import floorplan_split, read_splits
+
     data_dir = Path(data_dir)
-    splits = data_dir / "splits.json"
-    if splits.is_file():
-        d = json.loads(splits.read_text())
-        if not isinstance(d, dict) or not isinstance(d.get("train"), list):
-            raise ValueError(f"{str(splits)!r}: expected a JSON object with a 'train' list of scene names")
-        return list(d["train"])
-    scenes = sorted(p.name for p in data_dir.glob("FloorPlan*") if p.is_dir())
+    splits = read_splits(data_dir)
+    if splits is not None:
+        return splits["train"]
+    scenes = sorted((p.name for p in data_dir.glob("FloorPlan*")
+                     if p.is_dir() and floorplan_split(p.name) == "train"),
+                    key=lambda n: (len(n), n))
     if not scenes:
-        raise ValueError(f"offline data {str(data_dir)!r}: no splits.json and no FloorPlan* scene folders")
+        raise ValueError(f"offline data {str(data_dir)!r}: no splits.json and no training FloorPlan* scene folders "
+                         "(FloorPlan{offset + k}, k = 1..20)")
     return scenes
 
 
@@ -247,7 +254,7 @@ def cooccurrence_prior(
     """Affinity prior estimated from the objects of training scenes (SPEC §3): (N, N) float32.
 
     For categories a ≠ b, over the scenes (default: :func:`training_scenes`, never val/test, so
-    the prior carries no test-scene information):
+    the prior carries no validation- or test-scene information):
 
         A[a, b] = #{scenes where some instance of a is within ``radius`` m of some instance of b}
                   / #{scenes where a or b is present}

@@ -168,13 +168,16 @@ def test_cooccurrence_prior_on_hand_written_scenes(tmp_path):
 def test_training_scenes_without_splits_and_save_roundtrip(tmp_path):
     write_scene(tmp_path, "FloorPlan2", [("Pan", (0, 1, 0)), ("Pot", (0, 1, 1))])
     write_scene(tmp_path, "FloorPlan1", [("Pan", (0, 1, 0))])
-    assert training_scenes(tmp_path) == ["FloorPlan1", "FloorPlan2"]
+    # Without splits.json the field's rule applies: k = 1..20 train, 21..30 val/test (excluded).
+    write_scene(tmp_path, "FloorPlan21", [("Pan", (0, 1, 0)), ("Pot", (9, 9, 9))])
+    write_scene(tmp_path, "FloorPlan10", [("Sink", (0, 1, 0))])
+    assert training_scenes(tmp_path) == ["FloorPlan1", "FloorPlan2", "FloorPlan10"]
     vocab = small_vocab("Pot", "Pan")
     A = cooccurrence_prior(str(tmp_path), vocab)
-    np.testing.assert_allclose(A, [[1, 0.5], [0.5, 1]])
+    np.testing.assert_allclose(A, [[1, 0.5], [0.5, 1]])  # FloorPlan21's far-apart pair is not counted
     out = save_prior(tmp_path / "c.json", A, vocab, method="test")
     np.testing.assert_allclose(load_prior(str(out), small_vocab("Pan", "Pot")), [[1, 0.5], [0.5, 1]])
-    with pytest.raises(ValueError, match="no splits.json and no FloorPlan"):
+    with pytest.raises(ValueError, match="no splits.json and no training FloorPlan"):
         training_scenes(tmp_path / "FloorPlan1")
 
 
