@@ -210,6 +210,7 @@ class OfflineScene:
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
+        self._valid_targets: tuple[str, ...] | None = None
 
     def __repr__(self) -> str:
         return f"OfflineScene({str(self.path)!r}, vocabulary={self.vocabulary.name!r})"
@@ -367,6 +368,9 @@ class OfflineScene:
             for i in idx.tolist():
                 at[i].append(object_id)
         self._visible_at = tuple(tuple(sorted(a)) for a in at)
+        starts = np.asarray([i for i, c in enumerate(cells) if c[3] == 0], dtype=np.int64)
+        starts.setflags(write=False)
+        self._start_states = starts
         self._loaded = True
 
     # -- public API ------------------------------------------------------------------------------
@@ -418,7 +422,7 @@ class OfflineScene:
     def start_states(self) -> np.ndarray:
         """Indices of states with horizon 0 (the field's start states)."""
         self._load()
-        return np.asarray([i for i, c in enumerate(self._cells) if c[3] == 0], dtype=np.int64)
+        return self._start_states
 
     @property
     def objects(self) -> tuple[SceneObject, ...]:
@@ -490,8 +494,10 @@ class OfflineScene:
 
     def valid_targets(self) -> tuple[str, ...]:
         """Categories present in the scene that can be reached from some horizon-0 start state."""
-        starts = self.start_states
-        return tuple(c for c in self.categories_present() if np.any(self.distances(c)[starts] >= 0))
+        if self._valid_targets is None:
+            starts = self.start_states
+            self._valid_targets = tuple(c for c in self.categories_present() if np.any(self.distances(c)[starts] >= 0))
+        return self._valid_targets
 
     def resnet(self, state: str) -> np.ndarray:
         """ResNet-18 feature map V, (512, 7, 7) float32."""
