@@ -1,0 +1,280 @@
+"""``gmn data synth``: write procedural scenes in the offline format (SPEC §3, §4).
+
+Per scene ``<out>/FloorPlanN/``: grid.json, graph.json, visible_object_map_1.5.json,
+resnet18_featuremap.hdf5, detr_features_{N}cls.hdf5, images.hdf5 (optional) and metadata.json,
+which is written LAST: a folder with metadata.json is finished and skipped on the next run
+(resume); anything else is regenerated. Scenes are built in ``<out>/.FloorPlanN.tmp`` and renamed
+into place, so a crash never leaves a half scene under its real name.
+
+Reproducible: each scene's seed is derived from ``(seed, scene name)`` only, so a scene does not
+depend on which others are generated; HDF5 datasets are written in a fixed order without
+timestamps (``track_times=False``) and the JSON has no times, so the same seed on the same machine
+gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import zlib
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+from networkx.readwrite import json_graph
+from tqdm import tqdm
+
+from gmn.data.vocabulary import ROOM_TYPE_OFFSETS, load_vocabulary
+from gmn.envs.synth.detector import VISIBILITY_DISTANCE, detect, visible_objects
+from gmn.envs.synth.features import Perception, resolve_precision
+from gmn.envs.synth.grid import ROTATIONS, parse_state_key, reachable_points, state_graph
+from gmn.envs.synth.layout import GRID, WALL_HEIGHT, Scene, make_scene, replace_object
+from gmn.envs.synth.render import CAMERA_HEIGHT, FOV_DEG, IMAGE_SIZE, Renderer
+
+AGENT_Y = 0.9  # grid.json "y": AI2-THOR's agent-position height convention (the floor is y = 0)
+DET_COLUMNS = 264
+MIN_REACHABLE = 12
+
+
+def _generator_version() -> str:
+    try:
+        return f"gmn-synth {version('gmn')}"
+    except PackageNotFoundError:
+        return "gmn-synth unknown"
+
+
+def scene_seed(seed: int, name: str) -> int:
+    """Per-scene seed from (global seed, scene name): independent of the other scenes."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(name.encode())]).generate_state(1)[0])
+
+
+def make_splits(scenes_per_type: int) -> dict[str, list[int]]:
+    """Scene numbers k (1-based, before the room-type offset) per split.
+
+    K = 30 gives the field's split (SPEC §2): train 1-20, val odd 21-29, test even 22-30. Below it:
+    the first round(2K/3) scenes train (at most K-2), the rest alternate val, test, val, ...
+    (so K >= 3 has >= 1 scene in each split). K = 2: train [1], val = test = [2]; K = 1: the one
+    scene is in all three splits (a smoke-test setting, not a benchmark).
+    """
+    k = scenes_per_type
+    if k < 1:
+        raise ValueError(f"scenes_per_type must be >= 1, got {k}")
+    if k == 1:
+        return {"train": [1], "val": [1], "test": [1]}
+    if k == 2:
+        return {"train": [1], "val": [2], "test": [2]}
+    n_train = min(k - 2, max(1, round(2 * k / 3)))
+    rest = list(range(n_train + 1, k + 1))
+    return {"train": list(range(1, n_train + 1)), "val": rest[0::2], "test": rest[1::2]}
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj))
+    os.replace(tmp, path)
+
+
+def _check_visible(scene: Scene, cells: list[tuple[int, int]]) -> list[int]:
+    """Objects not visible from any of a few candidate states facing them (cheap pre-check: the
+    nearest reachable points within 1.5 m, the rotation closest to the bearing, both horizons)."""
+    renderer = Renderer(scene.render_parts(), len(scene.objects))
+    pts = np.array(cells, dtype=np.float64) * GRID  # (P, 2)
+    failed = []
+    for k, o in enumerate(scene.objects):
+        ox, _, oz = o.position
+        d = np.hypot(pts[:, 0] - ox, pts[:, 1] - oz)
+        ok = False
+        for p in np.argsort(d, kind="stable")[:8]:
+            if d[p] > VISIBILITY_DISTANCE + max(o.size) / 2:
+                break
+            x, z = pts[p]
+            bearing = np.degrees(np.arctan2(ox - x, oz - z)) % 360
+            rot = int(round(bearing / 45.0)) % 8 * 45
+            for h in (0, 30):
+                if k in visible_objects(renderer.render(x, z, rot, h)):
+                    ok = True
+                    break
+            if ok:
+                break
+        if not ok:
+            failed.append(k)
+    return failed
+
+
+def build_scene(name: str, room_type: str, seed: int, categories, room_size=None) -> tuple[Scene, list]:
+    """Layout + reachable grid, with every object visible from at least one reachable state."""
+    for attempt in range(20):
+        scene = make_scene(name, room_type, seed + attempt, categories, room_size)
+        cells = reachable_points(scene)
+        if len(cells) >= MIN_REACHABLE:
+            break
+    else:
+        raise RuntimeError(f"{name}: no layout with >= {MIN_REACHABLE} reachable points in 20 attempts (room_size={room_size})")
+    rng = np.random.default_rng([seed, 1])
+    for _ in range(6):
+        failed = _check_visible(scene, cells)
+        if not failed:
+            break
+        moved = [k for k in failed if replace_object(scene, k, rng)]
+        if not moved:
+            break
+    # What still cannot be seen (e.g. a floor object boxed in) is removed: a target must be findable.
+    for k in sorted(_check_visible(scene, cells), reverse=True):
+        scene.objects.pop(k)
+    return scene, cells
+
+
+def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, perception: Perception,
+                device: torch.device, autocast_dtype, images: bool = True, room_size=None,
+                batch_size: int = 32, progress: bool = True) -> dict:
+    """Generate one scene into ``root/name``; returns timing and size figures."""
+    t0 = time.perf_counter()
+    final = root / name
+    tmp = root / f".{name}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    scene, cells = build_scene(name, room_type, seed, vocab.room_types[room_type], room_size)
+    graph = state_graph(cells)
+    keys = list(graph.nodes)
+    renderer = Renderer(scene.render_parts(), len(scene.objects))
+    labels = np.array([vocab.index(o.object_type) + 1 for o in scene.objects], dtype=np.float32)  # 1-based
+    visible: dict[int, list[str]] = {k: [] for k in range(len(scene.objects))}
+    n_det = 0
+    t_render = t_net = 0.0
+    files = {"resnet": h5py.File(tmp / "resnet18_featuremap.hdf5", "w"),
+             "det": h5py.File(tmp / f"detr_features_{len(vocab)}cls.hdf5", "w")}
+    if images:
+        files["img"] = h5py.File(tmp / "images.hdf5", "w")
+    try:
+        bar = tqdm(total=len(keys), desc=name, unit="state", leave=False, disable=not progress)
+        for start in range(0, len(keys), batch_size):
+            chunk = keys[start : start + batch_size]
+            ta = time.perf_counter()
+            frames, dets = [], []
+            for key in chunk:
+                x, z, rot, hor = parse_state_key(key)
+                fr = renderer.render(x, z, rot, hor)
+                frames.append(fr.rgb)
+                for k in visible_objects(fr):
+                    visible[k].append(key)
+                # Detection noise seeded per state: independent of batching and state order.
+                dets.append(detect(fr, np.random.default_rng([seed, zlib.crc32(key.encode())])))
+            tb = time.perf_counter()
+            batch = torch.from_numpy(np.stack(frames)).to(device)  # (B, 300, 300, 3) uint8
+            rois = torch.tensor([[b, *d.box_pixels] for b, ds in enumerate(dets) for d in ds],
+                                dtype=torch.float32).reshape(-1, 5).to(device)
+            with torch.inference_mode(), torch.autocast(device.type, dtype=autocast_dtype or torch.float32,
+                                                        enabled=autocast_dtype is not None):
+                c5, c4 = perception(batch)
+                roi = perception.roi_features(c5, c4, rois, IMAGE_SIZE).float()
+            c5, roi = c5.float().cpu().numpy(), roi.cpu().numpy()
+            t_render += tb - ta
+            t_net += time.perf_counter() - tb
+            r = 0
+            for b, key in enumerate(chunk):
+                files["resnet"].create_dataset(key, data=c5[b : b + 1], track_times=False)  # (1, 512, 7, 7)
+                rows = np.zeros((len(dets[b]), DET_COLUMNS), dtype=np.float32)
+                for i, d in enumerate(dets[b]):
+                    rows[i, :256] = roi[r]
+                    rows[i, 256] = d.score
+                    rows[i, 257] = labels[d.object_index]
+                    rows[i, 260:264] = d.box
+                    r += 1
+                files["det"].create_dataset(key, data=rows, track_times=False)
+                n_det += len(rows)
+                if images:
+                    files["img"].create_dataset(key, data=frames[b], track_times=False, compression="gzip",
+                                                compression_opts=4, chunks=frames[b].shape)
+            bar.update(len(chunk))
+        bar.close()
+    finally:
+        for f in files.values():
+            f.close()
+    missing = [scene.objects[k].object_id for k, v in visible.items() if not v]
+    if missing:  # the pre-check renders a subset of these very states, so this cannot happen
+        raise RuntimeError(f"{name}: objects visible from no state: {missing}")
+    _write_json(tmp / "grid.json", [{"x": i * GRID, "y": AGENT_Y, "z": j * GRID} for i, j in cells])
+    _write_json(tmp / "graph.json", json_graph.node_link_data(graph, edges="links"))
+    _write_json(tmp / f"visible_object_map_{VISIBILITY_DISTANCE}.json",
+                {scene.objects[k].object_id: v for k, v in visible.items()})
+    meta = {
+        "scene": name, "room_type": room_type, "seed": seed, "generator": _generator_version(),
+        "vocabulary": vocab.name, "resnet_weights": perception.weights_tag,
+        "resnet_precision": "bf16" if autocast_dtype == torch.bfloat16 else "fp32",
+        "camera": {"height": CAMERA_HEIGHT, "fov": FOV_DEG, "image_size": IMAGE_SIZE, "rotations": list(ROTATIONS),
+                   "horizons": [0, 30], "grid_size": GRID, "visibility_distance": VISIBILITY_DISTANCE},
+        "room": {"bounds": list(scene.bounds), "notch": list(scene.notch) if scene.notch else None,
+                 "wall_height": WALL_HEIGHT},
+        "objects": [{"objectId": o.object_id, "objectType": o.object_type,
+                     "position": dict(zip("xyz", o.position)), "bbox_size": dict(zip("xyz", o.size)),
+                     "zone": o.zone, "blocks_movement": o.blocks} for o in scene.objects],
+        "furniture": [{"type": f.type, "center": {"x": f.center[0], "z": f.center[1]},
+                       "size": dict(zip(("across", "height", "deep"), f.size)), "yaw": f.yaw,
+                       "footprint": list(f.footprint)} for f in scene.furniture],
+        "num_reachable": len(cells), "num_states": len(keys),
+    }
+    _write_json(tmp / "metadata.json", meta)  # the finished-marker, written last
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(tmp, final)
+    return {"scene": name, "states": len(keys), "reachable": len(cells), "objects": len(scene.objects),
+            "detections": n_det, "seconds": time.perf_counter() - t0, "render_s": t_render, "net_s": t_net}
+
+
+def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room_types: list[str] | None = None,
+          vocabulary: str = "ai2thor", images: bool = True, room_size: tuple[float, float] | None = None,
+          batch_size: int = 32, precision: str = "auto", device: str = "auto", backbone_seed: int = 0,
+          progress: bool = True) -> list[dict]:
+    """Generate the built-in procedural benchmark in the offline scene format.
+
+    Args:
+        out: root folder; scenes go to ``<out>/FloorPlanN/``, the split to ``<out>/splits.json``.
+        scenes_per_type: K scenes per room type (30 = the AI2-THOR benchmark's size).
+        seed: global seed; scene seeds are derived from (seed, scene name).
+        room_types: subset of kitchen, living_room, bedroom, bathroom (default: all in the vocabulary).
+        vocabulary: vocabulary name or JSON path; labels index its categories (1-based).
+        images: also write images.hdf5 (300x300 RGB per state, gzip).
+        room_size: (min, max) room side in metres for every room type (default: per type, 2.5-5.5 m).
+        batch_size: frames per ResNet batch.
+        precision: ResNet arithmetic: auto (bf16 where native), fp32 or bf16.
+        device: torch device for the ResNet (auto: cuda if available).
+        backbone_seed: seed of the random ResNet init when no ImageNet weights are cached.
+        progress: show progress bars.
+    Returns:
+        one dict of figures per scene generated now (skipped scenes are not listed).
+    """
+    vocab = load_vocabulary(vocabulary)
+    types = list(room_types) if room_types else [t for t in ROOM_TYPE_OFFSETS if t in vocab.room_types]
+    for t in types:
+        if t not in ROOM_TYPE_OFFSETS or t not in vocab.room_types:
+            raise ValueError(f"room_types: {t!r} is not one of {[r for r in ROOM_TYPE_OFFSETS if r in vocab.room_types]}")
+    if room_size is not None:
+        room_size = (float(room_size[0]), float(room_size[1]))
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    splits = make_splits(scenes_per_type)
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
+                                       for s, ks in splits.items()})
+    todo = [(f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}", t) for t in types for k in range(1, scenes_per_type + 1)]
+    todo = [(n, t) for n, t in todo if not (root / n / "metadata.json").is_file()]
+    if not todo:
+        return []
+    dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device)
+    perception = Perception(backbone_seed).to(dev).eval()
+    autocast_dtype = resolve_precision(precision, dev)
+    if autocast_dtype is not None and dev.type == "cpu":
+        perception = perception.to(memory_format=torch.channels_last)
+    stats = []
+    for name, t in tqdm(todo, desc="scenes", unit="scene", disable=not progress):
+        s = write_scene(root, name, t, scene_seed(seed, name), vocab, perception, dev, autocast_dtype,
+                        images=images, room_size=room_size, batch_size=batch_size, progress=progress)
+        stats.append(s)
+        if progress:
+            tqdm.write(f"{name}: {s['states']} states, {s['objects']} objects, {s['seconds']:.1f} s "
+                       f"(render {s['render_s']:.1f} s, resnet {s['net_s']:.1f} s)")
+    return stats
