@@ -203,3 +203,15 @@ def test_grid_cells_all_states_present(scene):
     assert cells == set(CELLS)
     assert len(scene.start_states) == len(CELLS) * 8
     assert set(KITCHEN_VISIBILITY) == {o.id for o in scene.objects}
+
+
+def test_undirected_graph_and_edges_key(scene_copy):
+    """Real offline data may hold an undirected node-link graph (the field calls .to_directed())
+    and newer networkx writes "edges" instead of "links": both read the same transitions."""
+    d = scene_copy()
+    ref = OfflineScene(d).transition_table.copy()
+    g = json.loads((d / "graph.json").read_text())
+    g["directed"] = False
+    g["edges"] = g.pop("links")
+    (d / "graph.json").write_text(json.dumps(g))
+    np.testing.assert_array_equal(OfflineScene(d).transition_table, ref)
