@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,6 +48,7 @@ _SCORE, _LABEL, _BOX = 256, 257, slice(260, 264)
 # The navigation actions (Done is index 5 and never moves the agent).
 MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT, LOOK_UP, LOOK_DOWN = range(5)
 NUM_MOVES = 5
+DATASET_CACHE_SIZE = 256  # open HDF5 datasets kept per file (~5 MB)
 
 
 def detection_file(num_categories: int) -> str:
@@ -126,19 +127,21 @@ def best_per_category(
     if rows.shape[0] == 0:
         return features, boxes, scores
     labels = rows[:, _LABEL]
-    if not np.all(np.isfinite(labels)) or np.any(labels != np.round(labels)) or labels.min() < 0 or labels.max() > n:
-        bad = sorted(set(labels[(labels != np.round(labels)) | (labels < 0) | (labels > n)].tolist()))
-        raise ValueError(f"detections: label column [257] must hold integers 1..{n} (0 = padding), got {bad[:5]}")
-    labels = labels.astype(np.int64)
-    keep = np.flatnonzero(labels > 0)
-    if keep.size == 0:
+    lo, hi = float(labels.min()), float(labels.max())
+    if not (0.0 <= lo and hi <= n) or not np.array_equal(labels, np.floor(labels)):
+        bad = labels[(labels != np.floor(labels)) | (labels < 0) | (labels > n) | ~np.isfinite(labels)]
+        raise ValueError(f"detections: label column [257] must hold integers 1..{n} (0 = padding), got {sorted(set(bad.tolist()))[:5]}")
+    # One pass in Python: k is small (<= ~100), and this beats numpy's per-call overhead here.
+    # A strictly higher score replaces the kept row, so ties keep the first row (deterministic).
+    best_row: dict[int, int] = {}
+    score_list = rows[:, _SCORE].tolist()
+    for r, lab in enumerate(labels.astype(np.int64).tolist()):
+        if lab > 0 and (lab not in best_row or score_list[r] > score_list[best_row[lab]]):
+            best_row[lab] = r
+    if not best_row:
         return features, boxes, scores
-    score = rows[keep, _SCORE]
-    # Sort by (label, -score); the first row of each label is its best instance. Deterministic on ties.
-    order = keep[np.lexsort((-score, labels[keep]))]
-    uniq, first = np.unique(labels[order], return_index=True)
-    best = order[first]
-    cat = uniq - 1
+    cat = np.fromiter(best_row.keys(), np.int64, len(best_row)) - 1
+    best = np.fromiter(best_row.values(), np.int64, len(best_row))
     features[cat] = rows[best, :DET_FEATURE_DIM]
     box = rows[best, _BOX].astype(np.float32)
     if box.size and float(np.abs(box).max()) > 1.5:
@@ -207,6 +210,7 @@ class OfflineScene:
                 raise SceneFormatError(self.name, file, f"missing (expected {self.path / file}, SPEC §3)")
         self._loaded = False
         self._h5: dict[str, object] = {}
+        self._datasets: dict[str, dict[str, object]] = {}
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
@@ -223,8 +227,7 @@ class OfflineScene:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_h5"] = {}
-        state["_h5_pid"] = None
+        state["_h5"], state["_datasets"], state["_h5_pid"] = {}, {}, None
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -238,7 +241,7 @@ class OfflineScene:
                     f.close()
                 except Exception:  # pragma: no cover - closing a dead handle
                     pass
-        self._h5, self._h5_pid = {}, None
+        self._h5, self._datasets, self._h5_pid = {}, {}, None
 
     def __del__(self):  # pragma: no cover - interpreter shutdown order is arbitrary
         try:
@@ -250,7 +253,7 @@ class OfflineScene:
         # A handle opened before a fork must not be used in the child (HDF5 is not fork-safe):
         # forget handles that belong to another process and open fresh ones here.
         if self._h5_pid != os.getpid():
-            self._h5, self._h5_pid = {}, os.getpid()
+            self._h5, self._datasets, self._h5_pid = {}, {}, os.getpid()
         f = self._h5.get(file)
         if f is None:
             import h5py
@@ -266,11 +269,20 @@ class OfflineScene:
         return f
 
     def _read(self, file: str, state: str) -> np.ndarray:
-        f = self._file(file)
-        try:
-            ds = f[state]
-        except KeyError:
-            raise SceneFormatError(self.name, file, f"no entry for state {state!r}") from None
+        f = self._file(file)  # also drops handles (and their datasets) of another process
+        # Recently used Dataset objects are kept: h5py's name lookup costs several times the read
+        # itself. Bounded, because each open dataset holds ~20 KB of HDF5 metadata.
+        cache = self._datasets.setdefault(file, OrderedDict())
+        ds = cache.get(state)
+        if ds is None:
+            try:
+                ds = cache[state] = f[state]
+            except KeyError:
+                raise SceneFormatError(self.name, file, f"no entry for state {state!r}") from None
+            if len(cache) > DATASET_CACHE_SIZE:
+                cache.popitem(last=False)
+        else:
+            cache.move_to_end(state)
         return ds[()]
 
     # -- graph and visibility (parsed once, on first use) ---------------------------------------
