@@ -155,13 +155,14 @@ class Mamba(nn.Module):
             return self.out_proj(y.transpose(1, 2)), MambaState(new_conv, last)
 
         # Reference scan (selective_scan_ref): h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t.
+        # The (B, d_inner, d_state) terms are formed per step, not for all L at once: the
+        # (B, L, d_inner, d_state) tensors reach hundreds of MB at B·N = 352 tracks, T = 35.
         u_t = u.transpose(1, 2)  # (B, L, d_inner)
-        dA = torch.exp(dt.unsqueeze(-1) * A)  # (B, L, d_inner, d_state)
-        dBu = (dt * u_t).unsqueeze(-1) * B.unsqueeze(2)  # (B, L, d_inner, d_state)
+        dtu = dt * u_t  # (B, L, d_inner)
         h = state.ssm
         ys = []
         for t in range(length):
-            h = dA[:, t] * h + dBu[:, t]
+            h = torch.exp(dt[:, t].unsqueeze(-1) * A) * h + dtu[:, t].unsqueeze(-1) * B[:, t].unsqueeze(1)
             ys.append(torch.einsum("bdn,bn->bd", h, C[:, t]))
         y = torch.stack(ys, dim=1)  # (B, L, d_inner)
         y = (y + u_t * self.D) * self.act(z.transpose(1, 2))
