@@ -215,3 +215,21 @@ def test_undirected_graph_and_edges_key(scene_copy):
     g["edges"] = g.pop("links")
     (d / "graph.json").write_text(json.dumps(g))
     np.testing.assert_array_equal(OfflineScene(d).transition_table, ref)
+
+
+def _child_read(scene, state, queue):
+    queue.put((scene._h5_pid is None or scene._h5_pid != __import__("os").getpid(), float(scene.resnet(state).sum())))
+
+
+def test_handles_opened_before_fork_are_not_reused(scene):
+    import multiprocessing as mp
+
+    expected = float(scene.resnet(HAND_STATE).sum())  # the parent opens the file
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    p = ctx.Process(target=_child_read, args=(scene, HAND_STATE, queue))
+    p.start()
+    stale, total = queue.get(timeout=30)
+    p.join(timeout=30)
+    assert stale and total == pytest.approx(expected)
+    assert scene._h5_pid == __import__("os").getpid()  # the parent's handle is untouched
