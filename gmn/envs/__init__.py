@@ -1,0 +1,1 @@
+"""Environments: the offline scene reader, gmn/ObjectNav-v0, evaluation episodes, the live AI2-THOR adapter."""

@@ -42,18 +42,19 @@ def candidate_targets(scene: OfflineScene) -> tuple[str, ...]:
     return tuple(t for t in targets if allowed is None or t in allowed)
 
 
-def candidate_starts(scene: OfflineScene, target: str, max_length: int | None = None) -> np.ndarray:
+def candidate_starts(scene: OfflineScene, target: str, max_distance: int | None = None) -> np.ndarray:
     """Start state indices for ``target``: horizon 0, target reachable but not already visible.
 
-    With ``max_length`` (the curriculum), only starts whose shortest path L (nodes) is at most
-    ``max_length``; when none is that close, the nearest starts are returned instead.
+    With ``max_distance`` (the curriculum), only starts at most that many actions from a state
+    where the target is visible (L <= max_distance + 1 nodes); when none is that close, the
+    nearest starts are returned instead.
     """
     starts = scene.start_states
     d = scene.distances(target)[starts]
     # L = d + 1 >= 2: an episode that starts on top of its target teaches nothing and its SPL is trivial.
     ok = d >= 1
-    if max_length is not None and np.any(ok):
-        near = ok & (d + 1 <= max_length)
+    if max_distance is not None and np.any(ok):
+        near = ok & (d <= max_distance)
         ok = near if np.any(near) else ok & (d == d[ok].min())
     return starts[ok]
 
@@ -72,7 +73,8 @@ class ObjectNavEnv(gym.Env):
             ``reset()`` then walks it in order (``reset(seed=...)`` rewinds it to the start).
         step_penalty, success_reward, move_ahead_reward: SPEC §2 rewards.
         shaping_coef: L-sTDE shaping, ``+coef × (d_before − d_after)`` in path nodes; 0 = off.
-        start_max_distance: curriculum cap on the start's L (nodes); None = anywhere. Settable
+        start_max_distance: curriculum cap, in actions to the nearest state where the target is
+            visible (so L <= cap + 1 nodes); None = anywhere. Settable
             between episodes (``envs.set_attr("start_max_distance", k)``).
         render_mode: ``rgb_array`` (the frame from ``images.hdf5``, else a top-down map) or None.
         max_open_scenes: HDF5 files of at most this many scenes stay open (memory, file handles).

@@ -137,14 +137,14 @@ def test_random_starts_and_targets(thor_root):
 
 def test_curriculum_start_max_distance(thor_root):
     env = make(thor_root, split="train", scenes=["FloorPlan1"])
-    env.start_max_distance = 3
+    env.start_max_distance = 2  # actions, so L <= 3 nodes
     lengths = [env.reset(seed=i)[1]["shortest_path_length"] for i in range(30)]
-    assert max(lengths) <= 3 and min(lengths) >= 2
+    assert max(lengths) <= 3 and min(lengths) >= 2 and len(set(lengths)) == 2
     env.start_max_distance = None
     assert max(env.reset(seed=i)[1]["shortest_path_length"] for i in range(30)) > 3
     scene = env.scenes["FloorPlan1"]
-    nearest = candidate_starts(scene, "Fridge", max_length=1)  # nothing that close: the nearest ones
-    assert np.all(scene.distances("Fridge")[nearest] == 1)
+    nearest = candidate_starts(scene, "Fridge", max_distance=0)  # nothing that close: the nearest ones
+    assert nearest.size and np.all(scene.distances("Fridge")[nearest] == 1)
 
 
 def test_shaping_reward(thor_root):
@@ -207,7 +207,7 @@ def test_async_vector_env_shared_memory(thor_root):
         for _ in range(40):
             obs, r, term, trunc, info = envs.step(envs.action_space.sample())
         assert r.shape == (2,) and obs["det_scores"].shape == (2, 22)
-        envs.set_attr("start_max_distance", 2)
+        envs.set_attr("start_max_distance", 1)
         _, info = envs.reset(seed=1)
         assert np.all(info["shortest_path_length"] == 2)
     finally:
