@@ -118,6 +118,9 @@ class Renderer:
             m = mask.view(bool)
             n = nc[f]
             depth = (n[0] * self.du[None, x0:x1] + n[1] * self.dv[y0:y1, None] + n[2]) / plane[f]
+            # Mask pixels just outside a nearly edge-on polygon see its plane at a grazing angle,
+            # where the plane depth explodes: clamp to the polygon's own depth range.
+            np.clip(depth, 1.0 / poly[:, 2].max(), 1.0 / poly[:, 2].min(), out=depth)
             zone = inv_z[y0:y1, x0:x1]
             win = m & (depth > zone)
             zone[win] = depth[win]

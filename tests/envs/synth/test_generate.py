@@ -1,0 +1,149 @@
+"""The generator writes the SPEC §3 format exactly, reproducibly, resumably (one tiny scene)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+from networkx.readwrite import json_graph
+
+from gmn.data.vocabulary import load_vocabulary
+from gmn.envs.synth.generate import make_splits, synth
+from gmn.envs.synth.grid import parse_state_key
+
+ROOM = (2.0, 2.0)  # the smallest bathroom: ~350 states, ~20 s on 2 shared cores
+FILES = {"grid.json", "graph.json", "visible_object_map_1.5.json", "resnet18_featuremap.hdf5",
+         "detr_features_22cls.hdf5", "images.hdf5", "metadata.json"}
+
+
+def _gen(out):
+    return synth(str(out), scenes_per_type=1, seed=3, room_types=["bathroom"], room_size=ROOM, progress=False)
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth_gen")
+    stats = _gen(out)
+    assert [s["scene"] for s in stats] == ["FloorPlan401"]
+    return out
+
+
+def _hashes(scene_dir):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(scene_dir.iterdir())}
+
+
+def test_file_set_and_splits(root):
+    scene = root / "FloorPlan401"
+    assert {p.name for p in scene.iterdir()} == FILES
+    assert json.loads((root / "splits.json").read_text()) == {"train": ["FloorPlan401"], "val": ["FloorPlan401"],
+                                                               "test": ["FloorPlan401"]}
+    meta = json.loads((scene / "metadata.json").read_text())
+    assert meta["scene"] == "FloorPlan401" and meta["room_type"] == "bathroom"
+    assert meta["resnet_weights"] in ("imagenet", "random-seed-0")
+    bathroom = set(load_vocabulary("ai2thor").room_types["bathroom"])
+    assert {o["objectType"] for o in meta["objects"]} <= bathroom and "Sink" in {o["objectType"] for o in meta["objects"]}
+
+
+def test_graph_grid_and_keys(root):
+    scene = root / "FloorPlan401"
+    graph = json_graph.node_link_graph(json.loads((scene / "graph.json").read_text()), edges="links")
+    grid = json.loads((scene / "graph.json").read_text())
+    assert "links" in grid and grid["directed"] is True
+    points = {(p["x"], p["z"]) for p in json.loads((scene / "grid.json").read_text())}
+    assert all(p["y"] == 0.9 for p in json.loads((scene / "grid.json").read_text()))
+    assert graph.number_of_nodes() == len(points) * 16
+    for node in graph.nodes:
+        x, z, r, h = parse_state_key(node)
+        assert node == f"{x:0.2f}|{z:0.2f}|{r:d}|{h:d}" and (x, z) in points and r % 45 == 0 and h in (0, 30)
+    for a, b, data in graph.edges(data=True):
+        (xa, za, ra, ha), (xb, zb, rb, hb) = parse_state_key(a), parse_state_key(b)
+        act = data["action"]
+        if act == "MoveAhead":
+            dx, dz = round(math.sin(math.radians(ra))), round(math.cos(math.radians(ra)))
+            assert (round(xb - xa, 2), round(zb - za, 2)) == (0.25 * dx, 0.25 * dz) and (ra, ha) == (rb, hb)
+        elif act == "LookUp":
+            assert (ha, hb) == (30, 0)
+        elif act == "LookDown":
+            assert (ha, hb) == (0, 30)
+        else:
+            assert act in ("RotateLeft", "RotateRight") and (rb - ra) % 360 == (315 if act == "RotateLeft" else 45)
+
+
+def test_features_detections_images(root):
+    scene = root / "FloorPlan401"
+    graph = json.loads((scene / "graph.json").read_text())
+    nodes = [n["id"] for n in graph["nodes"]]
+    n_cls = len(load_vocabulary("ai2thor"))
+    with h5py.File(scene / "resnet18_featuremap.hdf5") as f:
+        assert set(f.keys()) == set(nodes)
+        v = f[nodes[0]][:]
+        assert v.shape == (1, 512, 7, 7) and v.dtype == np.float32 and np.isfinite(v).all()
+    total = 0
+    with h5py.File(scene / "detr_features_22cls.hdf5") as f:
+        assert set(f.keys()) == set(nodes)
+        for k in nodes:
+            d = f[k][:]
+            assert d.dtype == np.float32 and d.ndim == 2 and d.shape[1] == 264
+            total += len(d)
+            if len(d):
+                assert np.all((d[:, 257] >= 1) & (d[:, 257] <= n_cls) & (d[:, 257] == np.round(d[:, 257])))
+                assert np.all((d[:, 260:] >= 0) & (d[:, 260:] <= 1))
+                assert np.all(d[:, 262] > d[:, 260]) and np.all(d[:, 263] > d[:, 261])
+                assert np.all((d[:, 256] > 0) & (d[:, 256] < 1))
+                assert np.all(d[:, 258:260] == 0) and np.all(np.abs(d[:, :256]).sum(1) > 0)
+    assert total > 0
+    with h5py.File(scene / "images.hdf5") as f:
+        img = f[nodes[0]][:]
+        assert img.shape == (300, 300, 3) and img.dtype == np.uint8 and img.std() > 5
+
+
+def test_visible_objects_are_near_and_every_object_findable(root):
+    scene = root / "FloorPlan401"
+    meta = json.loads((scene / "metadata.json").read_text())
+    vis = json.loads((scene / "visible_object_map_1.5.json").read_text())
+    assert set(vis) == {o["objectId"] for o in meta["objects"]}
+    for o in meta["objects"]:
+        assert vis[o["objectId"]], f"{o['objectId']} visible from no state"
+        lo = np.array([o["position"][a] - o["bbox_size"][a] / 2 for a in "xyz"])
+        hi = np.array([o["position"][a] + o["bbox_size"][a] / 2 for a in "xyz"])
+        for key in vis[o["objectId"]]:
+            x, z, _, _ = parse_state_key(key)
+            eye = np.array([x, 1.5, z])
+            nearest = np.clip(eye, lo, hi)
+            assert np.linalg.norm(eye - nearest) <= 1.5 + 1e-3
+
+
+def test_same_seed_same_bytes_resume_and_regenerate_unfinished(root, tmp_path):
+    # A crash before metadata.json was written leaves an unfinished folder and a stale tmp dir.
+    half = tmp_path / "FloorPlan401"
+    half.mkdir()
+    (half / "graph.json").write_text("{broken")
+    (tmp_path / ".FloorPlan401.tmp").mkdir()
+    assert [s["scene"] for s in _gen(tmp_path)] == ["FloorPlan401"]
+    assert not (tmp_path / ".FloorPlan401.tmp").exists()
+    assert _hashes(half) == _hashes(root / "FloorPlan401")  # same seed -> same bytes
+    before = (root / "FloorPlan401" / "metadata.json").stat().st_mtime_ns
+    assert _gen(root) == []  # finished scene skipped
+    assert (root / "FloorPlan401" / "metadata.json").stat().st_mtime_ns == before
+
+
+@pytest.mark.parametrize("k", range(1, 31))
+def test_splits(k):
+    s = make_splits(k)
+    if k == 30:
+        assert s == {"train": list(range(1, 21)), "val": [21, 23, 25, 27, 29], "test": [22, 24, 26, 28, 30]}
+    if k >= 3:
+        assert all(s[n] for n in s) and sorted(s["train"] + s["val"] + s["test"]) == list(range(1, k + 1))
+    else:
+        assert set(s["train"] + s["val"] + s["test"]) == set(range(1, k + 1))
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="room_types"):
+        synth(str(tmp_path), room_types=["garage"], progress=False)
+    with pytest.raises(ValueError, match="scenes_per_type"):
+        synth(str(tmp_path), scenes_per_type=0, progress=False)
