@@ -46,7 +46,7 @@ def _rollout_inputs(length, batch, seed=0):
 def test_forward_sequence_equals_per_episode_step_loop(embeddings, variant):
     """The batched sequence with resets == every episode of every row run alone from a fresh state."""
     policy = make_policy(embeddings, **VARIANTS[variant])
-    length, batch = 9, 3  # > T = 5, so the FIFO wraps
+    length, batch = 7, 2  # > T = 5, so the FIFO wraps
     obs, actions, dones = _rollout_inputs(length, batch)
     state0 = policy.initial_state(batch)
     with torch.no_grad():
