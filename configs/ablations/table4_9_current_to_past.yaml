@@ -2,3 +2,4 @@
 model:
   config:
     temporal_order: reversed
+    memory_mode: window   # a stream carries past->current scan states only; C-P rescans the window

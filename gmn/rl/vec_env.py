@@ -21,7 +21,7 @@ def make_vector_env(env_kwargs: dict[str, Any], num_envs: int, seed: int, vector
 
     if vectorization not in ("sync", "async"):
         raise ValueError(f"env vectorization={vectorization!r}: expected 'sync' or 'async'")
-    fns = [lambda: gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs) for _ in range(num_envs)]
+    fns = [lambda: gym.make("gmn:gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs) for _ in range(num_envs)]
     if vectorization == "async":
         envs = AsyncVectorEnv(fns, shared_memory=True, autoreset_mode=AutoresetMode.SAME_STEP, context="spawn")
     else:

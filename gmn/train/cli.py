@@ -22,6 +22,11 @@ class GmnCLI(LightningCLI):
 
 
 def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:
+    """``args`` as on the command line (``["fit", "--config", ...]``). With ``run=False`` the
+    subcommand is dropped and the CLI only parses and instantiates (model, trainer), as tests and
+    ``gmn quickstart`` use it."""
+    if not run and args and args[0] in ("fit", "validate", "test", "predict"):
+        args = args[1:]
     return GmnCLI(
         NavigationModule,
         seed_everything_default=0,

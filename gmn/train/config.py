@@ -64,6 +64,10 @@ class EnvConfig:
     room type (`gmn data synth`) before training; None: a missing data_dir is an error."""
     synth_seed: int = 0
     """Seed of that generation."""
+    synth_room_size: Optional[tuple[float, float]] = None
+    """(min, max) room side in metres for generated scenes; None: the generator's per-type default."""
+    synth_images: bool = True
+    """Also write images.hdf5 (needed for first-person trajectory frames, not for training)."""
     max_steps: int = 30
     """Training step limit (field default 30)."""
     eval_max_steps: Optional[int] = None

@@ -103,7 +103,8 @@ class NavigationModule(L.LightningModule):
             from gmn.envs.synth.generate import synth
 
             synth(out=c.data_dir, scenes_per_type=c.synth_scenes_per_type, seed=c.synth_seed,
-                  room_types=c.room_types, vocabulary=self.config.vocabulary)
+                  room_types=c.room_types, vocabulary=self.config.vocabulary, room_size=c.synth_room_size,
+                  images=c.synth_images)
 
     def setup(self, stage: str) -> None:
         if not Path(self.env_cfg.data_dir).is_dir():
@@ -217,9 +218,9 @@ class NavigationModule(L.LightningModule):
                              num_envs=self.eval_cfg.num_envs, seed=self.eval_cfg.episode_seed, device=self.device,
                              total_episodes=self.eval_cfg.val_episodes, vocabulary=self.config.vocabulary)
         overall = res["overall"]["ALL"]
-        self.log("val/SR", float(overall["SR"] or 0.0), prog_bar=True, sync_dist=True)
-        self.log("val/SPL", float(overall["SPL"] or 0.0), sync_dist=True)
-        self.log("env_steps", float(self.env_steps), sync_dist=False)
+        self.log("val/SR", float(overall["SR"] or 0.0), prog_bar=True, sync_dist=True, batch_size=1)
+        self.log("val/SPL", float(overall["SPL"] or 0.0), sync_dist=True, batch_size=1)
+        self.log("env_steps", float(self.env_steps), batch_size=1)
 
     def test_dataloader(self) -> DataLoader:
         return DataLoader([0], batch_size=None)
@@ -231,8 +232,8 @@ class NavigationModule(L.LightningModule):
         run_dir = Path(self.trainer.log_dir or self.trainer.default_root_dir)
         results = run_test(self, run_dir=run_dir, checkpoint=str(ckpt) if ckpt else None)
         ours = results["ours"]["overall"]["ALL"]
-        self.log("test/SR", float(ours["SR"]["mean"] or 0.0))
-        self.log("test/SPL", float(ours["SPL"]["mean"] or 0.0))
+        self.log("test/SR", float(ours["SR"]["mean"] or 0.0), batch_size=1)
+        self.log("test/SPL", float(ours["SPL"]["mean"] or 0.0), batch_size=1)
 
     # ---- checkpoints ---------------------------------------------------------------------
     def on_save_checkpoint(self, checkpoint: dict) -> None:

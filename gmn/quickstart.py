@@ -1,0 +1,67 @@
+"""`gmn quickstart` (= `make quickstart`): generate the built-in benchmark, train, test, compare.
+
+Everything happens through the same commands a user runs by hand:
+``gmn fit --config configs/quickstart.yaml`` (which generates the scenes on first use), then
+``gmn test`` on the best checkpoint, which writes ``<run_dir>/test_results.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+
+def _learning_curve(metrics_csv: Path, points: int = 8) -> list[tuple[int, float]]:
+    """(env_steps, train SR) pairs sampled evenly from Lightning's CSV log."""
+    if not metrics_csv.is_file():
+        return []
+    rows = []
+    with metrics_csv.open() as f:
+        for r in csv.DictReader(f):
+            if r.get("train/SR") and r.get("env_steps"):
+                rows.append((int(float(r["env_steps"])), float(r["train/SR"])))
+    if len(rows) <= points:
+        return rows
+    idx = [round(i * (len(rows) - 1) / (points - 1)) for i in range(points)]
+    return [rows[i] for i in idx]
+
+
+def quickstart(config: str = "configs/quickstart.yaml") -> dict:
+    """Train on the built-in benchmark and print test SR/SPL next to a random agent.
+
+    Args:
+        config: the LightningCLI YAML to run (its env.synth_scenes_per_type generates the scenes).
+    """
+    from gmn.eval.evaluate import format_results
+    from gmn.train.cli import lightning_main
+
+    if not Path(config).is_file():
+        raise SystemExit(f"gmn quickstart: config {config!r} not found (run from the repository root)")
+    t0 = time.perf_counter()
+    cli = lightning_main(["fit", "--config", config])
+    t_fit = time.perf_counter() - t0
+    trainer = cli.trainer
+    best = trainer.checkpoint_callback.best_model_path or trainer.checkpoint_callback.last_model_path
+    if not best:
+        raise SystemExit("gmn quickstart: training wrote no checkpoint")
+    run_dir = Path(trainer.log_dir)
+    cli2 = lightning_main(["test", "--config", config, "--ckpt_path", best,
+                           "--trainer.logger", "false"], run=False)
+    cli2.trainer.test(cli2.model, ckpt_path=best)
+    results = json.loads((Path(cli2.trainer.default_root_dir) / "test_results.json").read_text())
+    final = run_dir / "test_results.json"
+    final.write_text(json.dumps(results, indent=2))
+    t_total = time.perf_counter() - t0
+
+    print()
+    print(f"gmn quickstart — {results['episodes']} test episodes × {results['runs']} runs, checkpoint {best}")
+    print(format_results(results))
+    curve = _learning_curve(run_dir / "metrics.csv")
+    if curve:
+        print("\nlearning curve (train SR over the last 200 episodes):")
+        for steps, sr in curve:
+            print(f"  {steps:>9,d} env steps  SR {sr:5.1f} %")
+    print(f"\ntrain {t_fit / 60:.1f} min, total {t_total / 60:.1f} min; results: {final}")
+    return results

@@ -1,0 +1,73 @@
+"""The training loop end to end on a tiny generated scene: replay, fit, resume, test results."""
+
+from __future__ import annotations
+
+import json
+
+import torch
+
+from conftest import debug_args
+from gmn.rl import update as upd
+from gmn.rl.rollout import RolloutCollector
+from gmn.rl.vec_env import make_vector_env
+from gmn.train.cli import lightning_main
+
+
+def test_sequence_replay_reproduces_rollout_logits(tiny_data, tmp_path):
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path)], run=False)
+    module = cli.model
+    policy = module.policy.eval()
+    envs = make_vector_env({"data_dir": str(tiny_data), "split": "train", "max_steps": 5}, 3, seed=1)
+    col = RolloutCollector(envs, policy, num_steps=12, device="cpu", seed=1)
+    for _ in range(2):  # the second rollout starts from a carried, non-zero state
+        storage, next_value, next_done, episodes = col.collect()
+    assert storage.dones.sum() > 0, "rollout should contain episode ends (max_steps=5 < 12)"
+    adv, ret = upd.advantages(storage, next_value, next_done, module.algo)
+    terms, err = upd.a2c_step(policy, storage, adv, ret, module.algo)
+    assert float(err) < 1e-4
+    logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
+    torch.testing.assert_close(values.detach(), storage.values, atol=1e-4, rtol=1e-4)
+    envs.close()
+
+
+def test_fit_then_resume_continues_counters(tiny_data, tmp_path):
+    run1 = tmp_path / "run"
+    cli = lightning_main(["fit", *debug_args(tiny_data, run1, "--model.algo.total_env_steps", "64")])
+    last = cli.trainer.checkpoint_callback.last_model_path
+    assert last, "a checkpoint was written"
+    ckpt = torch.load(last, weights_only=False)
+    assert ckpt["gmn"]["schema_version"] == 1
+    assert ckpt["gmn"]["env_steps"] == 64
+    assert ckpt["gmn"]["model_config"]["d_model"] == 16
+    opt_steps = max(s["step"] for s in ckpt["optimizer_states"][0]["state"].values())
+
+    cli2 = lightning_main(["fit", *debug_args(tiny_data, run1, "--model.algo.total_env_steps", "128"),
+                           "--ckpt_path", last])
+    assert cli2.model.env_steps == 128
+    assert cli2.model.updates == 8
+    last2 = cli2.trainer.checkpoint_callback.last_model_path
+    ckpt2 = torch.load(last2, weights_only=False)
+    assert max(s["step"] for s in ckpt2["optimizer_states"][0]["state"].values()) == opt_steps * 2
+
+
+def test_test_writes_results_with_random_baseline(tiny_data, tmp_path):
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "fit", "--model.algo.total_env_steps", "32")])
+    best = cli.trainer.checkpoint_callback.last_model_path
+    out = tmp_path / "test"
+    cli2 = lightning_main(["test", *debug_args(tiny_data, out), "--ckpt_path", best], run=False)
+    cli2.trainer.test(cli2.model, ckpt_path=best)
+    res = json.loads((out / "test_results.json").read_text())
+    assert res["checkpoint"] == best
+    for method in ("ours", "random"):
+        ov = res[method]["overall"]["ALL"]
+        assert ov["n"] == res["episodes"] > 0
+        assert 0.0 <= ov["SR"]["mean"] <= 100.0 and 0.0 <= ov["SPL"]["mean"] <= ov["SR"]["mean"] + 1e-9
+        assert len(res[method]["runs"]) == 2
+        assert "kitchen" in res[method]["room_type"]
+
+
+def test_missing_data_dir_is_a_clear_error(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="data_dir"):
+        lightning_main(["fit", *debug_args(tmp_path / "nowhere", tmp_path, "--model.env.synth_scenes_per_type", "null")])
