@@ -88,6 +88,11 @@ def draw_topdown(scene_dir: str, target: str | None = None, related: dict[str, f
         cv2.rectangle(img, px(fx0, fz1), px(fx1, fz0), (176, 140, 100), -1)
         cv2.rectangle(img, px(fx0, fz1), px(fx1, fz0), (110, 80, 50), 1)
         cv2.putText(img, f["type"], (px(fx0, fz1)[0] + 2, px(fx0, fz1)[1] + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (70, 50, 30), 1, cv2.LINE_AA)
+    for o in objs:  # floor-standing objects (Fridge, Chair, ...) block cells: show their footprint
+        if o.get("blocks_movement") and "bbox_size" in o:
+            c, b = o["position"], o["bbox_size"]
+            a, z = px(c["x"] - b["x"] / 2, c["z"] + b["z"] / 2), px(c["x"] + b["x"] / 2, c["z"] - b["z"] / 2)
+            cv2.rectangle(img, a, z, (170, 170, 180), -1)
     related = related or {}
     for o in objs:
         c = px(o["position"]["x"], o["position"]["z"])
