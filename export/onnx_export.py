@@ -1,0 +1,214 @@
+"""``gmn export``: checkpoint → ONNX policy step + perception models + sidecar, verified (SPEC §5).
+
+Exporter choice (*decision*): the TorchScript exporter (``dynamo=False``). The step is a fixed
+graph (no data-dependent control flow), the exporter writes one self-contained file (the dynamo
+exporter writes ``.onnx.data`` unless ``external_data=False``), maps ``nn.LSTM`` with explicit
+(h, c) to the ONNX LSTM op, and exports in seconds. Every model has a dynamic batch dim ``B``;
+that it really is dynamic is checked by running onnxruntime at batch 1 and 2.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import torch
+from torch import nn
+
+from export.sidecar import BATCH, FORMAT, SIDECAR_SCHEMA_VERSION, model_entry, write_sidecar
+from gmn.models.policy import OBS_KEYS
+from gmn.models.state import PolicyState, state_spec
+
+POLICY_FILE = "policy.onnx"
+RESNET_FILE = "resnet18.onnx"
+DETECTOR_FILE = "detector.onnx"
+OPSET = 17
+
+
+class PolicyStepGraph(nn.Module):
+    """``policy.step`` with flat inputs/outputs: (obs..., state_in...) → (logits, value, state_out...).
+
+    The target-aware node order is computed inside ``step`` from the ``target`` input, so it is part
+    of the graph. ``prev_action`` is an input only: its next value is the chosen action's one-hot,
+    written by the runtime (docs/DESIGN.md)."""
+
+    def __init__(self, policy: nn.Module, state_names: list[str]) -> None:
+        super().__init__()
+        self.policy = policy
+        self.state_names = state_names
+        self.out_names = [n for n in state_names if n != "prev_action"]
+
+    def forward(self, *inputs):
+        obs = dict(zip(OBS_KEYS, inputs[: len(OBS_KEYS)]))
+        tensors = dict(zip(self.state_names, inputs[len(OBS_KEYS):]))
+        state = PolicyState.from_dict(tensors, self.policy.config, self.policy.num_nodes)
+        logits, value, new = self.policy.step(obs, state)
+        new = new.to_dict()
+        return (logits, value, *(new[n] for n in self.out_names))
+
+
+def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[str], output_names: list[str],
+                 dynamic: dict[str, dict[int, str]]) -> None:
+    """Export to ``path`` atomically (tmp file in the same folder, then os.replace)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer warnings
+            torch.onnx.export(module, args, tmp, dynamo=False, opset_version=OPSET, input_names=input_names,
+                              output_names=output_names, dynamic_axes=dynamic, do_constant_folding=True)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], dict]:
+    """Write ``policy.onnx``; returns (path, sidecar state entries, observation mapping)."""
+    from export.verify import synthetic_observations
+
+    spec = state_spec(policy.config, 1, policy.num_nodes)
+    names = [s.name for s in spec]
+    graph = PolicyStepGraph(policy, names).eval()
+    obs = synthetic_observations(policy.num_nodes, 1, 1)[0]
+    args = tuple(torch.from_numpy(obs[k]) for k in OBS_KEYS) + tuple(torch.zeros(s.shape) for s in spec)
+    input_names = list(OBS_KEYS) + [f"state_in.{n}" for n in names]
+    output_names = ["logits", "value"] + [f"state_out.{n}" for n in graph.out_names]
+    dynamic = {n: {0: BATCH} for n in input_names + output_names}
+    path = out_dir / POLICY_FILE
+    _onnx_export(graph, args, path, input_names, output_names, dynamic)
+    entries = [{"name": s.name, "input": f"state_in.{s.name}",
+                "output": None if s.name == "prev_action" else f"state_out.{s.name}",
+                "shape": [BATCH, *s.shape[1:]], "dtype": "float32", "initial": float(s.initial),
+                "update": "one_hot_action" if s.name == "prev_action" else "output"} for s in spec]
+    observation = {"resnet": "resnet:feature_map", "det_features": "detector:det_features",
+                   "det_boxes": "detector:det_boxes", "det_scores": "detector:det_scores",
+                   "target": "runtime: vocabulary index of --target"}
+    return path, entries, observation
+
+
+def export_resnet(out_dir: Path, weights: Optional[str], seed: int) -> tuple[Path, nn.Module]:
+    from export.perception import RESNET_INPUT, ResNetFeatures
+
+    model = ResNetFeatures(weights, seed)
+    path = out_dir / RESNET_FILE
+    _onnx_export(model, (torch.zeros(1, *RESNET_INPUT, 3, dtype=torch.uint8),), path, ["image"], ["feature_map"],
+                 {"image": {0: BATCH}, "feature_map": {0: BATCH}})
+    return path, model
+
+
+def export_detector(out_dir: Path, detector: str, categories, label_map: str, size: tuple[int, int],
+                    score_threshold: float) -> tuple[Path, nn.Module, dict]:
+    from export.perception import DetrPerNode, build_label_map, load_detr
+
+    detr = load_detr(detector)
+    mapping = build_label_map(detr.config.id2label, categories, label_map)
+    model = DetrPerNode(detr, categories, mapping, score_threshold).eval()
+    path = out_dir / DETECTOR_FILE
+    outputs = ["det_features", "det_boxes", "det_scores"]
+    _onnx_export(model, (torch.zeros(1, *size, 3, dtype=torch.uint8),), path, ["image"], outputs,
+                 {n: {0: BATCH} for n in ["image", *outputs]})
+    names = {c: detr.config.id2label.get(i, detr.config.id2label.get(str(i), str(i))) for c, i in mapping.items()}
+    return path, model, {"mode": label_map, "category_to_class": mapping, "category_to_class_name": names}
+
+
+def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str = "coco",
+           detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
+           resnet_weights: Optional[str] = None, resnet_seed: int = 0, verify: bool = True,
+           verify_steps: Optional[int] = None) -> dict:
+    """Export a checkpoint for the edge runtime and verify it against PyTorch.
+
+    Args:
+        ckpt: a gmn Lightning checkpoint (its ``gmn`` section holds the model config).
+        out: output folder (created); gets policy.onnx, resnet18.onnx, detector.onnx, gmn_model.json.
+        detector: local folder of a transformers ``DetrForObjectDetection`` (``save_pretrained``);
+            None: no detector.onnx (the runtime then needs ``--no-detector``).
+        label_map: detector classes → vocabulary: 'coco', 'identity' or a JSON {category: class}.
+        detector_size: (H, W) the detector's input image is resized to (fixed in the graph).
+        score_threshold: a category counts as detected at or above this confidence.
+        resnet: also export ResNet-18 (image → 512×7×7).
+        resnet_weights: torchvision resnet18 state dict; None: the benchmark's backbone
+            (ImageNet from the local torch hub cache, else seeded random — the tag is recorded).
+        resnet_seed: seed of that random backbone (the data's ``backbone_seed``).
+        verify: run the onnxruntime-vs-PyTorch checks (policy always at batch 1 and 2).
+        verify_steps: steps per verification episode (default memory_length + 8).
+    Returns:
+        the sidecar dict (also written to ``<out>/gmn_model.json``).
+    """
+    from gmn.data.vocabulary import load_vocabulary
+    from gmn.observation import ACTIONS, DONE
+    from gmn.train.module import load_policy_from_checkpoint
+
+    if not Path(ckpt).is_file():
+        raise ValueError(f"ckpt={ckpt!r}: no such file")
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    policy, meta = load_policy_from_checkpoint(ckpt)
+    vocab = load_vocabulary(policy.config.vocabulary)
+    t0 = time.perf_counter()
+    path, state_entries, observation = export_policy(policy, out_dir)
+    models = {"policy": model_entry(path)}
+    verification = {}
+    if verify:
+        from export.verify import verify_policy
+
+        verification["policy"] = verify_policy(policy, str(path), state_entries, steps=verify_steps)
+        print(f"gmn export: policy parity OK at batch {verification['policy']['batch_sizes']} over "
+              f"{verification['policy']['steps']} steps with resets (max |logit diff| "
+              f"{verification['policy']['max_abs_logit_diff']:.2e})")
+    preprocessing = {}
+    if resnet:
+        from export.perception import IMAGENET_MEAN, IMAGENET_STD, RESNET_INPUT
+
+        path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
+        models["resnet"] = model_entry(path, weights=module.weights_tag)
+        preprocessing["resnet"] = {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB",
+                                   "size": list(RESNET_INPUT), "resize": "area",
+                                   "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
+                                   "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+        if verify:
+            from export.verify import verify_image_model
+
+            verification["resnet"] = verify_image_model(module, str(path), RESNET_INPUT)
+    if detector is not None:
+        from export.perception import IMAGENET_MEAN, IMAGENET_STD
+
+        size = (int(detector_size[0]), int(detector_size[1]))
+        path, module, mapping = export_detector(out_dir, detector, vocab.categories, label_map, size, score_threshold)
+        models["detector"] = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
+        preprocessing["detector"] = {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB",
+                                     "size": list(size), "resize": "area",
+                                     "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
+                                     "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+        if verify:
+            from export.verify import verify_image_model
+
+            verification["detector"] = verify_image_model(module, str(path), size)
+    for name, entry in models.items():
+        if entry["external_data"]:
+            raise RuntimeError(f"{name}: {entry['file']} keeps weights in {entry['external_data']}: expected a single file")
+    sidecar = {
+        "schema_version": SIDECAR_SCHEMA_VERSION,
+        "format": FORMAT,
+        "models": models,
+        "observation": observation,
+        "state": state_entries,
+        "vocabulary": {"name": vocab.name, "categories": list(vocab.categories),
+                       "room_types": {k: list(v) for k, v in vocab.room_types.items()}},
+        "actions": list(ACTIONS),
+        "done_action": DONE,
+        "preprocessing": preprocessing,
+        "model_config": policy.config.to_dict(),
+        "checkpoint": {"path": str(ckpt), "schema_version": meta.get("schema_version"),
+                       "env_steps": meta.get("env_steps")},
+        "verification": verification,
+        "export_seconds": round(time.perf_counter() - t0, 2),
+    }
+    write_sidecar(out_dir, sidecar)
+    sizes = ", ".join(f"{e['file']} {e['bytes'] / 1e6:.1f} MB" for e in models.values())
+    print(f"gmn export: wrote {out_dir} ({sizes})")
+    return sidecar

@@ -1,0 +1,120 @@
+"""Parity of the exported models with PyTorch (run by ``gmn export``; SPEC §5).
+
+``verify_policy`` plays whole synthetic episodes through the PyTorch ``step`` and through
+onnxruntime side by side, at each batch size given (two: exporters can silently freeze a
+dimension marked dynamic). Each row has a reset inside its episode, at a different step per row,
+after the FIFO memory has wrapped for row 0. PyTorch's greedy actions drive both sides; the ONNX
+side feeds its *own* state outputs back (as the robot does), so drift would accumulate. It fails
+unless every ONNX argmax equals PyTorch's and logits and values agree within ``atol``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from gmn.models.policy import OBS_KEYS
+from gmn.models.state import PolicyState
+
+
+class ParityError(RuntimeError):
+    """The exported model disagrees with PyTorch."""
+
+
+def synthetic_observations(num_nodes: int, steps: int, batch: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
+    """``steps`` observation dicts of (batch, ...) arrays: ReLU ResNet maps, ~40 % of categories
+    detected per step with features, boxes and scores, a fixed target per row."""
+    rng = np.random.default_rng(seed)
+    target = rng.integers(0, num_nodes, batch).astype(np.int64)  # (B,)
+    out = []
+    for _ in range(steps):
+        seen = (rng.random((batch, num_nodes)) < 0.4).astype(np.float32)  # (B, N)
+        xy = rng.random((batch, num_nodes, 2)) * 0.5
+        wh = rng.random((batch, num_nodes, 2)) * 0.5
+        out.append({
+            "resnet": np.maximum(rng.standard_normal((batch, 512, 7, 7)), 0).astype(np.float32),  # (B, 512, 7, 7)
+            "det_features": (rng.standard_normal((batch, num_nodes, 256)) * seen[..., None]).astype(np.float32),
+            "det_boxes": (np.concatenate([xy, xy + wh], -1) * seen[..., None]).astype(np.float32),  # (B, N, 4)
+            "det_scores": (rng.uniform(0.3, 1.0, (batch, num_nodes)) * seen).astype(np.float32),  # (B, N)
+            "target": target.copy(),
+        })
+    return out
+
+
+def _session(path: str, threads: int = 1):
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads  # onnxruntime ignores OMP_NUM_THREADS
+    options.inter_op_num_threads = 1
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+
+@torch.no_grad()
+def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes=(1, 2), steps: int | None = None,
+                  atol: float = 1e-4, seed: int = 0) -> dict:
+    """Returns ``{"batch_sizes", "steps", "resets", "max_abs_logit_diff", "max_abs_value_diff"}``;
+    raises ParityError on the first disagreement (step, row, both action choices, the difference)."""
+    config = policy.config
+    steps = steps if steps is not None else config.memory_length + 8
+    session = _session(onnx_path)
+    num_actions = config.num_actions
+    worst_logit, worst_value = 0.0, 0.0
+    resets = {}
+    for batch in batch_sizes:
+        obs_seq = synthetic_observations(policy.num_nodes, steps, batch, seed=seed + batch)
+        # Row r starts a new episode at step reset_at[r] (row 0 after the FIFO wrapped).
+        reset_at = [min(steps - 2, config.memory_length + 3) if r == 0 else min(steps - 2, 2 + 3 * r) for r in range(batch)]
+        resets[batch] = reset_at
+        state = policy.initial_state(batch)
+        onnx_state = {s["name"]: np.full([batch, *s["shape"][1:]], s["initial"], np.float32) for s in state_entries}
+        for t, obs in enumerate(obs_seq):
+            done = np.array([1.0 if t == reset_at[r] else 0.0 for r in range(batch)], np.float32)  # (B,)
+            state = state.reset(torch.from_numpy(done))
+            for s in state_entries:  # the runtime's reset: rows that start over take the initial value
+                rows = done.astype(bool)
+                onnx_state[s["name"]][rows] = s["initial"]
+            logits, value, state = policy.step({k: torch.from_numpy(obs[k]) for k in OBS_KEYS}, state)
+            feed = {k: obs[k] for k in OBS_KEYS} | {s["input"]: onnx_state[s["name"]] for s in state_entries}
+            names = [o.name for o in session.get_outputs()]
+            out = dict(zip(names, session.run(None, feed)))
+            action = logits.argmax(-1)  # (B,) PyTorch's greedy choice drives both sides
+            onnx_action = out["logits"].argmax(-1)
+            dl = float(np.abs(out["logits"] - logits.numpy()).max())
+            dv = float(np.abs(out["value"] - value.numpy()).max())
+            worst_logit, worst_value = max(worst_logit, dl), max(worst_value, dv)
+            if not np.array_equal(onnx_action, action.numpy()) or dl > atol or dv > atol:
+                raise ParityError(f"{onnx_path}: batch {batch} step {t}: PyTorch actions {action.tolist()}, ONNX "
+                                  f"{onnx_action.tolist()}, max |logit diff| {dl:.3g}, |value diff| {dv:.3g} (atol {atol})")
+            state = state.with_action(action)
+            for s in state_entries:
+                if s["update"] == "output":
+                    onnx_state[s["name"]] = out[s["output"]]
+                else:  # one_hot_action
+                    onnx_state[s["name"]] = np.eye(num_actions, dtype=np.float32)[onnx_action]
+    return {"batch_sizes": list(batch_sizes), "steps": steps, "resets": {str(k): v for k, v in resets.items()},
+            "max_abs_logit_diff": worst_logit, "max_abs_value_diff": worst_value, "atol": atol}
+
+
+@torch.no_grad()
+def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tuple[int, int], batch_sizes=(1, 2),
+                       atol: float = 1e-3, seed: int = 0) -> dict:
+    """A perception model on random uint8 images at each batch size; max |diff| relative to the
+    output scale must be within ``atol`` (conv stacks accumulate float error; 1e-3 of the scale)."""
+    session = _session(onnx_path)
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for batch in batch_sizes:
+        image = rng.integers(0, 256, (batch, *image_shape, 3), dtype=np.uint8)  # (B, H, W, 3)
+        ref = module(torch.from_numpy(image))
+        ref = ref if isinstance(ref, tuple) else (ref,)
+        got = session.run(None, {session.get_inputs()[0].name: image})
+        for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
+            r = r.numpy()
+            if g.shape != r.shape:
+                raise ParityError(f"{onnx_path}: {name} at batch {batch} has shape {g.shape}, PyTorch {r.shape}")
+            rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
+            worst = max(worst, rel)
+            if rel > atol:
+                raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
+    return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
