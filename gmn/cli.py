@@ -20,6 +20,8 @@ SUBCOMMANDS: dict[str, object] = {
     "export": "export.onnx_export:export",
     "edge-sim": "gmn.edge_sim:edge_sim",
     "report": "gmn.eval.report:report",
+    "trajectories": "gmn.eval.trajectory:trajectories",
+    "complexity": "gmn.eval.complexity:complexity",
 }
 
 

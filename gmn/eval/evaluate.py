@@ -134,7 +134,27 @@ def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
         "random": per_method["random"],
     }
     atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
+    from gmn.eval.tables import write_run_tables
+
+    write_run_tables(results, run_dir)  # test_results.csv and .md (paper Tables II-III shape) beside the JSON
+    _log_wandb(getattr(module, "logger", None), results)
     return results
+
+
+def _log_wandb(logger, results: dict) -> None:
+    """With an active WandbLogger: the per-bucket numbers as a W&B table and run summary."""
+    if logger is None or type(logger).__name__ != "WandbLogger":
+        return
+    import wandb
+
+    from gmn.eval.tables import RUN_CSV_FIELDS, run_records
+
+    recs = [r for r in run_records(results) if r["group"] == "overall"]
+    logger.experiment.log({"test/results": wandb.Table(columns=RUN_CSV_FIELDS, data=[[r[k] for k in RUN_CSV_FIELDS] for r in recs])})
+    for r in recs:
+        for m in ("SR", "SPL"):
+            if r[f"{m}_mean"] is not None:
+                logger.experiment.summary[f"test/{r['method']}/{m}/{r['bucket']}"] = r[f"{m}_mean"]
 
 
 def format_results(results: dict) -> str:
