@@ -51,6 +51,30 @@ class PolicyStepGraph(nn.Module):
         return (logits, value, *(new[n] for n in self.out_names))
 
 
+def _pin_output_shapes(path: str, module: nn.Module, args: tuple) -> None:
+    """Write the concrete output shapes (batch dim ``B``) into the graph.
+
+    The TorchScript exporter leaves dims it cannot infer through gathers as anonymous symbols
+    (e.g. DETR's (B, N, ?) features); the sidecar and the runtime's mismatch check want every
+    dim but the batch fixed."""
+    import onnx
+
+    with torch.no_grad():
+        outs = module(*args)
+    outs = outs if isinstance(outs, tuple) else (outs,)
+    model = onnx.load(path)
+    for value, ref in zip(model.graph.output, outs):
+        dims = value.type.tensor_type.shape.dim
+        del dims[:]
+        for i, size in enumerate(ref.shape):
+            d = dims.add()
+            if i == 0:
+                d.dim_param = BATCH
+            else:
+                d.dim_value = int(size)
+    onnx.save(model, path)
+
+
 def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[str], output_names: list[str],
                  dynamic: dict[str, dict[int, str]]) -> None:
     """Export to ``path`` atomically (tmp file in the same folder, then os.replace)."""
@@ -61,6 +85,7 @@ def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[s
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer warnings
             torch.onnx.export(module, args, tmp, dynamo=False, opset_version=OPSET, input_names=input_names,
                               output_names=output_names, dynamic_axes=dynamic, do_constant_folding=True)
+        _pin_output_shapes(tmp, module, args)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

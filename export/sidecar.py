@@ -53,7 +53,7 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
 def onnx_io(path: str | os.PathLike) -> tuple[list[dict], list[dict]]:
     """(inputs, outputs) of an ONNX file as sidecar IO entries, read from the graph itself.
 
-    Dimensions with a symbolic name become ``"B"`` (the only dynamic dim we export)."""
+    A symbolic dimension keeps its name (the exporter names the batch dim ``"B"``)."""
     import onnx
 
     model = onnx.load(str(path), load_external_data=False)
@@ -63,7 +63,7 @@ def onnx_io(path: str | os.PathLike) -> tuple[list[dict], list[dict]]:
         t = v.type.tensor_type
         if t.elem_type not in dtype_names:
             raise ValueError(f"{path}: {v.name} has ONNX element type {t.elem_type}, expected float32, int64 or uint8")
-        shape = [d.dim_value if d.HasField("dim_value") else BATCH for d in t.shape.dim]
+        shape = [d.dim_value if d.HasField("dim_value") else (d.dim_param or "?") for d in t.shape.dim]
         return {"name": v.name, "shape": shape, "dtype": dtype_names[t.elem_type]}
 
     init_names = {i.name for i in model.graph.initializer}

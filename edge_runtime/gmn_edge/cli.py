@@ -1,0 +1,128 @@
+"""``gmn-edge``: run an exported Graph-MambaNav policy on a robot (numpy + onnxruntime + OpenCV).
+
+::
+
+    gmn-edge run  --model DIR --camera SRC --actuator SINK --target NAME [options]
+    gmn-edge info --model DIR          # check the folder against its sidecar, print a summary
+
+Exit codes: 0 Done, 1 step limit, 2 refused at start, 3 camera, 4 model, 5 step overrun,
+6 actuator, 7 watchdog (docs/edge_runtime.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Optional
+
+from gmn_edge.faults import EXIT_DONE, EXIT_REFUSED, EXIT_STEP_LIMIT, EdgeFault, ModelMismatch
+
+
+def _err(msg: str) -> None:
+    print(f"gmn-edge: {msg}", file=sys.stderr, flush=True)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gmn-edge", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="drive a robot from a camera")
+    run.add_argument("--model", required=True, help="folder written by `gmn export`")
+    run.add_argument("--camera", required=True, help="camera index (0), video file, image folder, or ros2[:topic]")
+    run.add_argument("--actuator", default="stdout", help="stdout | udp://HOST:PORT | ros2[:namespace]")
+    run.add_argument("--target", required=True, help="target category, a name of the model's vocabulary")
+    run.add_argument("--max-steps", type=int, default=200, help="episode step limit (default 200)")
+    run.add_argument("--step-budget-ms", type=float, default=1000.0, help="perception + policy budget per step")
+    run.add_argument("--frame-timeout-s", type=float, default=2.0, help="longest wait for a camera frame")
+    run.add_argument("--watchdog-s", type=float, default=None,
+                     help="hard watchdog: no progress for this long -> stop + exit 7 (default: budget + frame timeout + 5 s)")
+    run.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads per model")
+    run.add_argument("--motion", default=None, help="JSON file overriding the motion primitives (see docs)")
+    run.add_argument("--no-detector", action="store_true", help="allow a model folder without detector.onnx")
+    run.add_argument("--quiet", action="store_true", help="no per-step log on stderr")
+    info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
+    info.add_argument("--model", required=True)
+    return p
+
+
+def _open_camera(spec: str):
+    if spec == "ros2" or spec.startswith("ros2:"):
+        from gmn_edge.ros2 import Ros2Camera
+
+        return Ros2Camera(spec.partition(":")[2] or None)
+    from gmn_edge.camera import FrameSource
+
+    return FrameSource(spec)
+
+
+def cmd_info(args) -> int:
+    from gmn_edge.model import EdgeModel
+
+    model = EdgeModel(args.model, perception=True, require_detector=False)
+    sc = model.sidecar
+    summary = {"model_dir": str(model.model_dir), "schema_version": sc["schema_version"],
+               "vocabulary": sc["vocabulary"]["name"], "categories": len(model.categories),
+               "memory_mode": sc["model_config"].get("memory_mode"),
+               "files": {k: {"file": v["file"], "MB": round(v["bytes"] / 1e6, 2)} for k, v in sc["models"].items()},
+               "state": {s["name"]: s["shape"] for s in sc["state"]}, "verification": sc.get("verification", {})}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def cmd_run(args) -> int:
+    from gmn_edge.actuators import open_sink
+    from gmn_edge.loop import CameraSource, LoopConfig, Watchdog, run_episode
+    from gmn_edge.model import EdgeModel
+    from gmn_edge.motion import MotionConfig, MotionState
+
+    # Everything that can be wrong with the set-up is checked before the robot is sent anything.
+    try:
+        if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
+            raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
+        motion = MotionState(MotionConfig.from_file(args.motion))
+        model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector)
+        target = model.target_index(args.target)
+        frames = _open_camera(args.camera)
+        sink = open_sink(args.actuator)
+    except (ModelMismatch, ValueError) as e:
+        _err(f"refused to start: {e}")
+        return EXIT_REFUSED
+    config = LoopConfig(max_steps=args.max_steps, step_budget_s=args.step_budget_ms / 1e3,
+                        frame_timeout_s=args.frame_timeout_s)
+    hard = args.watchdog_s if args.watchdog_s is not None else config.step_budget_s + config.frame_timeout_s + 5.0
+    hard += motion.config.settle_s
+    watchdog = Watchdog(hard, sink).start()
+    _err(f"model {args.model} ({model.sidecar['model_config'].get('memory_mode')}), target {args.target} "
+         f"(index {target}), camera {args.camera}, actuator {args.actuator}")
+    try:
+        frames.open()
+        result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions, model.done_action,
+                             motion, config, watchdog=watchdog, log=None if args.quiet else _err)
+    except EdgeFault as fault:
+        _err(f"{fault.kind} fault: {fault}; robot stopped, exiting ({fault.exit_code})")
+        return fault.exit_code
+    finally:
+        watchdog.close()
+        frames.close()
+        sink.close()
+    mean_ms = 1e3 * sum(result.compute_s) / max(1, len(result.compute_s))
+    if result.outcome == "done":
+        _err(f"Done after {result.steps} steps (mean perception + policy {mean_ms:.1f} ms); robot stopped")
+        return EXIT_DONE
+    _err(f"step limit {config.max_steps} reached without Done (mean {mean_ms:.1f} ms); robot stopped")
+    return EXIT_STEP_LIMIT
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "info":
+        try:
+            return cmd_info(args)
+        except ModelMismatch as e:
+            _err(f"refused: {e}")
+            return EXIT_REFUSED
+    return cmd_run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

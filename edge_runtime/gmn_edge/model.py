@@ -1,0 +1,211 @@
+"""Load an exported model folder (``gmn export`` output) and run it with onnxruntime only.
+
+``EdgeModel(model_dir)`` reads ``gmn_model.json`` (sidecar schema 1, written by
+``export/sidecar.py``), checks every file against it — present, SHA-256 equal, no unlisted
+external data, and each ONNX session's input/output names, dtypes and shapes equal to the
+sidecar's — and refuses a mismatch with ``ModelMismatch`` naming what differs. Then:
+
+- ``EdgeModel.policy``: ``PolicyRunner`` — the step with the recurrent state as a dict of numpy
+  arrays (initial values, update rules and the prev_action one-hot all from the sidecar);
+- ``EdgeModel.perceive(rgb)``: ResNet-18 + detector → the policy's observation arrays.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from gmn_edge.faults import ModelMismatch
+
+SIDECAR_NAME = "gmn_model.json"
+SUPPORTED_SCHEMA = 1
+OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
+_ORT_DTYPES = {"tensor(float)": "float32", "tensor(int64)": "int64", "tensor(uint8)": "uint8"}
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_sidecar(model_dir: str | Path) -> dict:
+    """The sidecar of ``model_dir``; ModelMismatch if it is missing or of another schema."""
+    path = Path(model_dir) / SIDECAR_NAME
+    if not path.is_file():
+        raise ModelMismatch(f"{model_dir}: no {SIDECAR_NAME}; expected a folder written by `gmn export`")
+    try:
+        sidecar = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ModelMismatch(f"{path}: not valid JSON ({e})") from None
+    version = sidecar.get("schema_version") if isinstance(sidecar, dict) else None
+    if version != SUPPORTED_SCHEMA:
+        raise ModelMismatch(f"{path}: schema_version={version!r}; this gmn-edge reads schema {SUPPORTED_SCHEMA}")
+    for key in ("models", "state", "vocabulary", "actions", "done_action", "preprocessing"):
+        if key not in sidecar:
+            raise ModelMismatch(f"{path}: missing key {key!r}")
+    if "policy" not in sidecar["models"]:
+        raise ModelMismatch(f"{path}: models has no 'policy' entry")
+    return sidecar
+
+
+def make_session(path: Path, threads: int):
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = int(threads)  # onnxruntime ignores OMP_NUM_THREADS
+    options.inter_op_num_threads = 1
+    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+
+def _check_io(name: str, kind: str, declared: list[dict], actual) -> None:
+    got = {a.name: a for a in actual}
+    want = {d["name"]: d for d in declared}
+    if set(got) != set(want):
+        raise ModelMismatch(f"{name}: ONNX {kind}s {sorted(got)} differ from the sidecar's {sorted(want)} "
+                            f"(missing {sorted(set(want) - set(got))}, unexpected {sorted(set(got) - set(want))})")
+    for n, d in want.items():
+        a = got[n]
+        dtype = _ORT_DTYPES.get(a.type, a.type)
+        if dtype != d["dtype"]:
+            raise ModelMismatch(f"{name}: {kind} {n!r} has dtype {dtype} in the ONNX file, {d['dtype']} in the sidecar")
+        shape = [s if isinstance(s, int) else (s or "?") for s in a.shape]
+        if shape != list(d["shape"]):
+            raise ModelMismatch(f"{name}: {kind} {n!r} has shape {shape} in the ONNX file, {d['shape']} in the sidecar")
+
+
+def load_checked_session(model_dir: Path, name: str, entry: dict, threads: int, check_digest: bool = True):
+    """An onnxruntime session for one sidecar model entry, after checking the file against it."""
+    path = model_dir / entry["file"]
+    if not path.is_file():
+        raise ModelMismatch(f"{name}: {path} is missing (the sidecar lists it)")
+    for extra in entry.get("external_data", []):
+        if not (model_dir / extra).is_file():
+            raise ModelMismatch(f"{name}: external data file {model_dir / extra} is missing")
+    if check_digest and _sha256(path) != entry["sha256"]:
+        raise ModelMismatch(f"{name}: {path} is not the file the sidecar was written for (SHA-256 differs); "
+                            "re-run `gmn export` or copy the whole folder again")
+    try:
+        session = make_session(path, threads)
+    except Exception as e:  # a corrupt file: onnxruntime's own error is the useful part
+        raise ModelMismatch(f"{name}: onnxruntime cannot load {path}: {e}") from None
+    _check_io(name, "input", entry["inputs"], session.get_inputs())
+    _check_io(name, "output", entry["outputs"], session.get_outputs())
+    return session
+
+
+class PolicyRunner:
+    """The exported policy step over a numpy state dict (keys: sidecar state names)."""
+
+    def __init__(self, session, sidecar: dict) -> None:
+        self.session = session
+        self.state_entries = sidecar["state"]
+        self.num_actions = len(sidecar["actions"])
+        self.output_names = [o.name for o in session.get_outputs()]
+        inputs = {i["name"]: i for i in sidecar["models"]["policy"]["inputs"]}
+        missing = [k for k in OBS_KEYS if k not in inputs]
+        if missing:
+            raise ModelMismatch(f"policy: observation inputs {missing} missing from the ONNX graph")
+        for s in self.state_entries:
+            if s["input"] not in inputs or list(inputs[s["input"]]["shape"]) != list(s["shape"]):
+                raise ModelMismatch(f"policy: state {s['name']!r} ({s['input']}, {s['shape']}) does not match the graph")
+            if s["update"] == "output" and s["output"] not in self.output_names:
+                raise ModelMismatch(f"policy: state {s['name']!r} output {s['output']!r} is not produced by the graph")
+        self.num_nodes = int(inputs["det_features"]["shape"][1])
+        if self.num_nodes != len(sidecar["vocabulary"]["categories"]):
+            raise ModelMismatch(f"policy: the graph has {self.num_nodes} object nodes, the sidecar's vocabulary "
+                                f"{len(sidecar['vocabulary']['categories'])} categories")
+
+    def initial_state(self, batch: int = 1) -> dict[str, np.ndarray]:
+        return {s["name"]: np.full([batch, *s["shape"][1:]], s["initial"], np.float32) for s in self.state_entries}
+
+    def reset(self, state: dict[str, np.ndarray], done: np.ndarray) -> dict[str, np.ndarray]:
+        """Rows where ``done`` (B,) is true take the initial value again (the one reset convention)."""
+        rows = np.asarray(done, bool)
+        out = {}
+        for s in self.state_entries:
+            v = state[s["name"]].copy()
+            v[rows] = s["initial"]
+            out[s["name"]] = v
+        return out
+
+    def step(self, obs: dict[str, np.ndarray], state: dict[str, np.ndarray]):
+        """obs: (B, ...) arrays; returns logits (B, A), value (B,), next state (prev_action unchanged)."""
+        feed = {k: obs[k] for k in OBS_KEYS} | {s["input"]: state[s["name"]] for s in self.state_entries}
+        out = dict(zip(self.output_names, self.session.run(None, feed)))
+        new = {s["name"]: (out[s["output"]] if s["update"] == "output" else state[s["name"]]) for s in self.state_entries}
+        return out["logits"], out["value"], new
+
+    def with_action(self, state: dict[str, np.ndarray], action: np.ndarray) -> dict[str, np.ndarray]:
+        """Write the chosen action (B,) int into every ``one_hot_action`` state."""
+        one_hot = np.eye(self.num_actions, dtype=np.float32)[np.asarray(action, np.int64)]  # (B, A)
+        return {s["name"]: (one_hot if s["update"] == "one_hot_action" else state[s["name"]]) for s in self.state_entries}
+
+
+class EdgeModel:
+    """An exported model folder, checked and loaded.
+
+    Args:
+        model_dir: the ``gmn export --out`` folder.
+        threads: onnxruntime intra-op threads per session.
+        perception: also load resnet / detector (False for sim-in-the-loop, which feeds features).
+        require_detector: refuse a folder without detector.onnx (False: zero detections).
+    """
+
+    def __init__(self, model_dir: str | Path, threads: int = 1, perception: bool = True,
+                 require_detector: bool = True, check_digest: bool = True) -> None:
+        self.model_dir = Path(model_dir)
+        self.sidecar = read_sidecar(self.model_dir)
+        sc = self.sidecar
+        self.categories = list(sc["vocabulary"]["categories"])
+        self.actions = list(sc["actions"])
+        self.done_action = int(sc["done_action"])
+        models = sc["models"]
+        self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest), sc)
+        self.resnet = self.detector = None
+        if perception:
+            if "resnet" not in models:
+                raise ModelMismatch(f"{self.model_dir}: no resnet model in the sidecar; export with resnet=True")
+            self.resnet = load_checked_session(self.model_dir, "resnet", models["resnet"], threads, check_digest)
+            if "detector" in models:
+                self.detector = load_checked_session(self.model_dir, "detector", models["detector"], threads, check_digest)
+                det_n = models["detector"]["outputs"][0]["shape"][1]
+                if det_n != self.policy.num_nodes:
+                    raise ModelMismatch(f"detector: {det_n} categories, the policy {self.policy.num_nodes}")
+            elif require_detector:
+                raise ModelMismatch(f"{self.model_dir}: no detector.onnx (export with --detector PATH); "
+                                    "pass --no-detector to run with no detections (the graph then sees nothing)")
+
+    def target_index(self, name: str) -> int:
+        if name not in self.categories:
+            raise ModelMismatch(f"target {name!r} is not in the model's vocabulary {self.categories}")
+        return self.categories.index(name)
+
+    def perceive(self, rgb: np.ndarray) -> dict[str, np.ndarray]:
+        """One RGB uint8 (H, W, 3) frame → observation arrays with a batch dim of 1 (no target)."""
+        import cv2
+
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"frame: expected uint8 (H, W, 3) RGB, got {rgb.dtype} {rgb.shape}")
+        pre = self.sidecar["preprocessing"]
+
+        def resized(key: str) -> np.ndarray:
+            h, w = pre[key]["size"]
+            img = rgb if rgb.shape[:2] == (h, w) else cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+            return np.ascontiguousarray(img)[None]  # (1, h, w, 3)
+
+        n = self.policy.num_nodes
+        obs = {"resnet": self.resnet.run(None, {"image": resized("resnet")})[0]}  # (1, 512, 7, 7)
+        if self.detector is not None:
+            f, b, s = self.detector.run(None, {"image": resized("detector")})
+        else:
+            f, b, s = np.zeros((1, n, 256), np.float32), np.zeros((1, n, 4), np.float32), np.zeros((1, n), np.float32)
+        obs.update(det_features=f, det_boxes=b, det_scores=s)
+        return obs
