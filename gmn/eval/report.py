@@ -1,7 +1,7 @@
 """``gmn report``: the paper's comparison tables and figures from a set of runs.
 
     gmn report --runs 'runs/**/test_results.json' --out reports/ablations
-    gmn report --runs runs/full runs/ls_gs --out reports/ablations
+    gmn report --runs runs/full,runs/ls_gs --out reports/ablations
 
 Writes into ``out``: ``tables.md`` (Tables II–V, other runs, sources, skipped runs), ``tables.csv``
 (one line per cell, long format), ``fig5_sr_vs_relation_variance.{png,svg}``,
@@ -14,18 +14,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Union
 
 from gmn.eval.tables import build_tables, load_runs, to_csv
 
 
-def report(runs: list[str], out: str = "reports", memory_length: Optional[int] = None, figures: bool = True) -> dict:
+def report(runs: Union[list[str], str], out: str = "reports", memory_length: Optional[int] = None, figures: bool = True) -> dict:
     """Assemble runs into the paper's tables (II method comparison, III path length, IV ablations,
     V ordering/noise) and figures (Fig. 4, Fig. 5, learning curves).
 
     Args:
-        runs: run folders, ``test_results.json`` files or globs (quote them); a folder stands for every
-            ``test_results.json`` at or below it.
+        runs: run folders, ``test_results.json`` files or globs (quote them), comma-separated or as a
+            list (``--runs '[a, b]'``); a folder stands for every ``test_results.json`` at or below it.
         out: output folder.
         memory_length: only runs with this T fill the tables (a T sweep still feeds Fig. 4).
         figures: also draw the figures.
@@ -35,7 +35,7 @@ def report(runs: list[str], out: str = "reports", memory_length: Optional[int] =
     from gmn.eval.evaluate import atomic_write_text
 
     if isinstance(runs, str):
-        runs = [runs]
+        runs = [r.strip() for r in runs.split(",") if r.strip()]
     if not runs:
         raise SystemExit("gmn report: no runs given (--runs DIR_OR_GLOB ...)")
     loaded, errors = load_runs(runs)
