@@ -1,0 +1,132 @@
+"""``gmn edge-sim``: sim-in-the-loop — the edge runtime's own control loop and ONNX policy against
+the offline benchmark (SPEC §5; issue 6).
+
+::
+
+    gmn edge-sim --model exported/x --data_dir data/synth [--split test] [--episodes_per_room_type 10]
+
+Each fixed evaluation episode (the list ``gmn test`` uses) runs through
+``gmn_edge.loop.run_episode`` — the function ``gmn-edge run`` drives a robot with — with the
+environment in the two places the robot's hardware would be: the *source* hands the env's
+observation features where perception would produce them from a frame, and the *sink* turns each
+command's ``action_index`` into ``env.step``. Only the perception models are left out; everything
+after them (sidecar, state handling, the loop, greedy choice, motion primitives) is the robot's
+code path. SR/SPL are reported with ``gmn.eval.metrics.summarize``, like ``gmn test``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+OBS_FEATURES = ("resnet", "det_features", "det_boxes", "det_scores")
+
+
+class SimSource:
+    """The environment as the loop's frame source: a 'frame' is the env's observation dict."""
+
+    def __init__(self, obs: dict) -> None:
+        self.obs = obs
+
+    def read(self, timeout: float, newer_than: Optional[float] = None) -> dict:
+        return self.obs
+
+    def perceive(self, frame: dict) -> dict[str, np.ndarray]:
+        return {k: np.asarray(frame[k], np.float32)[None] for k in OBS_FEATURES}  # (1, ...) each
+
+
+class SimSink:
+    """The environment as the loop's actuator: a command's action steps the env."""
+
+    def __init__(self, env, source: SimSource) -> None:
+        self.env, self.source = env, source
+        self.info: Optional[dict] = None
+        self.stops: list[str] = []
+
+    def send(self, cmd: dict) -> None:
+        if cmd.get("action_index") is None:
+            self.stops.append(cmd.get("reason", ""))
+            return
+        obs, _, terminated, truncated, info = self.env.step(int(cmd["action_index"]))
+        self.source.obs, self.info = obs, info
+
+    def stop(self, reason: str, step: Optional[int] = None) -> bool:
+        self.stops.append(reason)
+        return True
+
+    def close(self) -> None:
+        pass
+
+
+def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_type: int = 10,
+             max_episodes: Optional[int] = None, episode_seed: int = 0, room_types: Optional[list[str]] = None,
+             max_steps: Optional[int] = None, threads: int = 1, step_budget_ms: float = 1000.0,
+             out: Optional[str] = None) -> dict:
+    """Run the exported policy through the edge runtime's loop on the benchmark; print SR/SPL.
+
+    Args:
+        model: a ``gmn export`` folder.
+        data_dir: offline data root (``gmn data synth`` output or AI2-THOR offline data).
+        split: train | val | test.
+        episodes_per_room_type: size of the fixed episode list per room type (as ``gmn test``).
+        max_episodes: run only the first this many episodes (round-robin over room types).
+        episode_seed: seed of the fixed episode list.
+        room_types: keep only these room types.
+        max_steps: step limit override (default: the env's, 100 / 200 in living rooms).
+        threads: onnxruntime intra-op threads.
+        step_budget_ms: the loop's per-step budget (policy only here: no perception).
+        out: write the results JSON here.
+    Returns:
+        ``summarize(episodes)`` plus ``episodes`` (final info of each, with its ``actions``).
+    """
+    import gymnasium as gym
+
+    import gmn  # noqa: F401 - registers gmn/ObjectNav-v0
+    from gmn.eval.evaluate import _interleave, atomic_write_text, fixed_episodes
+    from gmn.eval.metrics import summarize
+    from gmn_edge.loop import LoopConfig, run_episode
+    from gmn_edge.model import EdgeModel
+    from gmn_edge.motion import MotionConfig, MotionState
+
+    edge = EdgeModel(model, threads=threads, perception=False)
+    vocabulary = edge.sidecar["model_config"]["vocabulary"]
+    episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
+    if room_types is not None:
+        episodes = [e for e in episodes if e.get("room_type") in room_types]
+    episodes = _interleave(episodes, max_episodes)
+    if not episodes:
+        raise ValueError(f"no episodes for split={split!r}, room_types={room_types!r} under {data_dir!r}")
+    kwargs = {"data_dir": data_dir, "split": split, "vocabulary": vocabulary}
+    if max_steps is not None:
+        kwargs["max_steps"] = int(max_steps)
+    env = gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **kwargs)
+    results = []
+    try:
+        for i, episode in enumerate(episodes):
+            obs, info = env.reset(seed=episode_seed + i, options={"episode": episode})
+            source = SimSource(obs)
+            sink = SimSink(env, source)
+            config = LoopConfig(max_steps=int(info["max_steps"]), step_budget_s=step_budget_ms / 1e3)
+            res = run_episode(edge.policy, source, sink, int(info["target"]), edge.actions, edge.done_action,
+                              MotionState(MotionConfig()), config)
+            final = dict(sink.info if sink.info is not None else info)
+            final.update(episode_index=i, actions=res.actions, outcome=res.outcome,
+                         mean_policy_ms=1e3 * float(np.mean(res.compute_s)) if res.compute_s else None)
+            results.append(final)
+    finally:
+        env.close()
+    summary = summarize(results)
+    summary["episodes"] = results
+    all_ = summary["overall"]["ALL"]
+    l5 = summary["overall"]["L>=5"]
+    fmt = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731
+    print(f"gmn edge-sim: {len(results)} episodes of {split} — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
+          f"(L>=5: n={l5['n']}, SR {fmt(l5['SR'])} % SPL {fmt(l5['SPL'])} %); "
+          f"mean policy step {np.mean([r['mean_policy_ms'] for r in results if r['mean_policy_ms']]):.2f} ms")
+    if out is not None:
+        atomic_write_text(out, json.dumps({"model": str(Path(model)), "data_dir": data_dir, "split": split, **summary},
+                                          indent=2, default=float))
+    return summary

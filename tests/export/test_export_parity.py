@@ -1,0 +1,82 @@
+"""`gmn export`: ONNX policy == PyTorch over episodes with resets in every memory mode, at two batch
+sizes; the verifier catches a wrong model; single-file output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from export.onnx_export import export
+from export.verify import ParityError, synthetic_observations, verify_policy
+from gmn.models.policy import OBS_KEYS
+from gmn.train.module import load_policy_from_checkpoint
+
+
+@pytest.mark.parametrize("mode", ["window", "write_back", "stream"])
+def test_policy_parity_over_an_episode_with_resets(tmp_path, checkpoints, mode):
+    sidecar = export(str(checkpoints[mode]), str(tmp_path), resnet=False)
+    v = sidecar["verification"]["policy"]
+    assert v["batch_sizes"] == [1, 2] and v["max_abs_logit_diff"] <= 1e-4
+    assert v["steps"] > sidecar["model_config"]["memory_length"]  # the FIFO wraps before the reset
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gmn_model.json", "policy.onnx"]  # single file
+
+    # Independently of the verifier: batch 3, ONNX state fed back, a reset of row 1 mid-episode.
+    import onnxruntime as ort
+
+    policy, _ = load_policy_from_checkpoint(checkpoints[mode])
+    session = ort.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
+    entries = sidecar["state"]
+    state = policy.initial_state(3)
+    onnx_state = {s["name"]: np.zeros([3, *s["shape"][1:]], np.float32) for s in entries}
+    names = [o.name for o in session.get_outputs()]
+    actions_seen = set()
+    for t, obs in enumerate(synthetic_observations(policy.num_nodes, 9, 3, seed=11)):
+        if t == 5:
+            done = torch.tensor([0.0, 1.0, 0.0])
+            state = state.reset(done)
+            for s in entries:
+                onnx_state[s["name"]][1] = 0.0
+        with torch.no_grad():
+            logits, value, state = policy.step({k: torch.from_numpy(obs[k]) for k in OBS_KEYS}, state)
+        out = dict(zip(names, session.run(None, {**obs, **{s["input"]: onnx_state[s["name"]] for s in entries}})))
+        np.testing.assert_allclose(out["logits"], logits.numpy(), atol=1e-4)
+        np.testing.assert_allclose(out["value"], value.numpy(), atol=1e-4)
+        action = logits.argmax(-1)
+        assert out["logits"].argmax(-1).tolist() == action.tolist()
+        actions_seen.update(action.tolist())
+        state = state.with_action(action)
+        for s in entries:
+            onnx_state[s["name"]] = (out[s["output"]] if s["update"] == "output"
+                                     else np.eye(6, dtype=np.float32)[action.numpy()])
+
+
+def test_verifier_rejects_a_model_that_differs(tmp_path, checkpoints):
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path), resnet=False, verify=False)
+    policy, _ = load_policy_from_checkpoint(checkpoints["stream"])
+    with torch.no_grad():
+        policy.actor.bias.add_(torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, 0.01]))  # PyTorch side drifts by 1e-2
+    with pytest.raises(ParityError, match="logit diff"):
+        verify_policy(policy, str(tmp_path / "policy.onnx"), sidecar["state"])
+
+
+def test_state_inputs_and_outputs_come_from_state_spec(tmp_path, checkpoints):
+    from gmn.models.state import state_spec
+
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path), resnet=False, verify=False)
+    policy, _ = load_policy_from_checkpoint(checkpoints["stream"])
+    spec = state_spec(policy.config, 1, policy.num_nodes)
+    assert [s["name"] for s in sidecar["state"]] == [s.name for s in spec]
+    assert {"scan_conv", "scan_ssm", "memory", "lstm_h", "lstm_c", "prev_action"} <= {s["name"] for s in sidecar["state"]}
+    for s, f in zip(sidecar["state"], spec):
+        assert s["shape"] == ["B", *f.shape[1:]] and s["initial"] == f.initial
+    inputs = {io["name"]: io for io in sidecar["models"]["policy"]["inputs"]}
+    outputs = {io["name"] for io in sidecar["models"]["policy"]["outputs"]}
+    assert list(inputs)[:5] == list(OBS_KEYS) and inputs["target"]["dtype"] == "int64"
+    assert "state_in.prev_action" in inputs and "state_out.prev_action" not in outputs  # runtime writes it
+    assert outputs == {"logits", "value"} | {f"state_out.{f.name}" for f in spec if f.name != "prev_action"}
+
+
+def test_bad_checkpoint_path_is_a_value_error(tmp_path):
+    with pytest.raises(ValueError, match="ckpt="):
+        export(str(tmp_path / "missing.ckpt"), str(tmp_path / "out"))
