@@ -1,0 +1,79 @@
+"""A model folder that does not match its sidecar is refused at start (exit 2), before any command."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from gmn_edge.cli import main
+from gmn_edge.faults import EXIT_REFUSED, ModelMismatch
+from gmn_edge.model import EdgeModel
+
+
+@pytest.fixture
+def copy_model(tmp_path, model_dir):
+    def make():
+        dst = tmp_path / "model"
+        shutil.copytree(model_dir, dst)
+        return dst
+
+    return make
+
+
+def run(model, frames_dir, capsys, *extra):
+    code = main(["run", "--model", str(model), "--camera", str(frames_dir), "--target", "Fridge", "--quiet", *extra])
+    out = capsys.readouterr()
+    return code, out
+
+
+def edit_sidecar(path, fn):
+    sc = json.loads((path / "gmn_model.json").read_text())
+    fn(sc)
+    (path / "gmn_model.json").write_text(json.dumps(sc))
+
+
+def test_swapped_policy_file_is_refused(copy_model, policy_dirs, frames_dir, capsys):
+    m = copy_model()
+    shutil.copy(policy_dirs["window"] / "policy.onnx", m / "policy.onnx")  # another model's file
+    code, out = run(m, frames_dir, capsys)
+    assert code == EXIT_REFUSED and out.out == ""  # nothing was sent to the actuator
+    assert "refused to start" in out.err and "SHA-256" in out.err
+
+
+def test_sidecar_shape_that_the_graph_does_not_have_is_refused(copy_model):
+    m = copy_model()
+    edit_sidecar(m, lambda sc: sc["models"]["policy"]["inputs"][1]["shape"].__setitem__(1, 21))
+    with pytest.raises(ModelMismatch, match="det_features.*shape"):
+        EdgeModel(m, check_digest=False)
+
+
+def test_sidecar_state_not_in_the_graph_is_refused(copy_model):
+    m = copy_model()
+    edit_sidecar(m, lambda sc: sc["state"][0].__setitem__("input", "state_in.nonexistent"))
+    with pytest.raises(ModelMismatch, match="state 'lstm_h'"):
+        EdgeModel(m)
+
+
+def test_other_schema_version_is_refused(copy_model, frames_dir, capsys):
+    m = copy_model()
+    edit_sidecar(m, lambda sc: sc.__setitem__("schema_version", 99))
+    code, out = run(m, frames_dir, capsys)
+    assert code == EXIT_REFUSED and "schema_version=99" in out.err
+
+
+def test_missing_file_unknown_target_and_missing_detector_are_refused(copy_model, frames_dir, capsys):
+    m = copy_model()
+    code, out = main(["run", "--model", str(m), "--camera", str(frames_dir), "--target", "Dragon"]), capsys.readouterr()
+    assert code == EXIT_REFUSED and "'Dragon' is not in the model's vocabulary" in out.err
+    (m / "detector.onnx").unlink()
+    code, out = run(m, frames_dir, capsys)
+    assert code == EXIT_REFUSED and "detector.onnx" in out.err
+    edit_sidecar(m, lambda sc: sc["models"].pop("detector"))
+    code, out = run(m, frames_dir, capsys, "--max-steps", "1")
+    assert code == EXIT_REFUSED and "--no-detector" in out.err
+    code, out = run(m, frames_dir, capsys, "--max-steps", "1", "--no-detector")
+    assert code in (0, 1) and json.loads(out.out.splitlines()[-1])["action"] == "Stop"
+    code, out = run(tmp := m.parent / "nothing", frames_dir, capsys)
+    assert code == EXIT_REFUSED and "gmn_model.json" in out.err and not tmp.exists()
