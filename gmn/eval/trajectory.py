@@ -173,19 +173,19 @@ class EpisodeRenderer:
         return f"{e['scene']} ({self.scene.room_type or '?'})  target: {self.target}  {self.outcome()}"
 
 
-def episode_picture(r: EpisodeRenderer, frames: int = 6, height: int = 420) -> np.ndarray:
-    """Paper Fig. 3 layout: [map | prior heatmap] over a strip of first-person frames. RGB uint8."""
+def episode_picture(r: EpisodeRenderer, frames: int = 6, height: int = 420, cols: int = 3) -> np.ndarray:
+    """Paper Fig. 3 layout: [map | prior heatmap] over first-person frames along the path (``cols`` per
+    row, full size so their captions stay readable). RGB uint8."""
     top = _fit(r.topdown(), height=height)
     heat = heatmap_panel(r.categories, r.A, r.target, height)
     upper = np.concatenate([top, heat], 1)
     n = len(r.traj.states)
     idx = sorted(set(np.linspace(0, n - 1, num=min(frames, n)).round().astype(int).tolist()))
-    strip = np.concatenate([_caption(r.frame(t), r.label(t)) for t in idx], 1)
-    width = max(upper.shape[1], strip.shape[1])
-    if strip.shape[1] > upper.shape[1]:
-        strip = _fit(strip, width=upper.shape[1]) if strip.shape[1] > 1.6 * upper.shape[1] else strip
-        width = max(upper.shape[1], strip.shape[1])
-    body = np.concatenate([_pad(upper, upper.shape[0], width), _pad(strip, strip.shape[0], width)], 0)
+    tiles = [_caption(r.frame(t), r.label(t)) for t in idx]
+    tiles += [np.full_like(tiles[0], 255)] * (-len(tiles) % cols)  # complete the last row
+    grid = np.concatenate([np.concatenate(tiles[i:i + cols], 1) for i in range(0, len(tiles), cols)], 0)
+    width = max(upper.shape[1], grid.shape[1])
+    body = np.concatenate([_pad(upper, upper.shape[0], width), _pad(grid, grid.shape[0], width)], 0)
     ok = r.traj.info.get("success")
     return _caption(body, r.title(), (0, 120, 0) if ok else (170, 0, 0))
 
