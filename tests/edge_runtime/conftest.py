@@ -20,7 +20,7 @@ from gmn_export_helpers import save_checkpoint, save_tiny_detr, tiny_config  # n
 @pytest.fixture(scope="session")
 def edge_checkpoints(tmp_path_factory):
     root = tmp_path_factory.mktemp("edge_ckpt")
-    return {m: save_checkpoint(root / f"{m}.ckpt", tiny_config(m), seed=2) for m in ("window", "stream")}
+    return {m: save_checkpoint(root / f"{m}.ckpt", tiny_config(m), seed=0, done_bias=-4.0) for m in ("window", "stream")}
 
 
 @pytest.fixture(scope="session")

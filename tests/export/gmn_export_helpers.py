@@ -23,13 +23,17 @@ def tiny_config(mode: str = "stream", **kw) -> ModelConfig:
     return ModelConfig(**base)
 
 
-def save_checkpoint(path: Path, config: ModelConfig, seed: int = 0) -> Path:
-    """A checkpoint in the Lightning module's format (policy.<k> keys, gmn section)."""
+def save_checkpoint(path: Path, config: ModelConfig, seed: int = 0, done_bias: float = 0.0) -> Path:
+    """A checkpoint in the Lightning module's format (policy.<k> keys, gmn section).
+
+    ``done_bias`` is added to the Done logit (negative: episodes run longer in sim tests)."""
     torch.manual_seed(seed)
     policy = build_policy(config)
     with torch.no_grad():  # non-trivial LSTM / head weights so actions vary between steps
         for p in policy.parameters():
             p.add_(torch.randn_like(p) * 0.05)
+        policy.actor.weight.mul_(30.0)  # spread the logits: greedy actions then change with the input
+        policy.actor.bias[config.num_actions - 1] += done_bias
     ckpt = {"state_dict": {f"policy.{k}": v for k, v in policy.state_dict().items()},
             "gmn": {"schema_version": 1, "model_config": asdict(config), "env_steps": 0}}
     torch.save(ckpt, path)

@@ -54,7 +54,7 @@ def test_test_writes_results_with_random_baseline(tiny_data, tmp_path):
     cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "fit", "--model.algo.total_env_steps", "32")])
     best = cli.trainer.checkpoint_callback.last_model_path
     out = tmp_path / "test"
-    cli2 = lightning_main(["test", *debug_args(tiny_data, out), "--ckpt_path", best], run=False)
+    cli2 = lightning_main(["test", *debug_args(tiny_data, out)], run=False)
     cli2.trainer.test(cli2.model, ckpt_path=best)
     res = json.loads((out / "test_results.json").read_text())
     assert res["checkpoint"] == best
