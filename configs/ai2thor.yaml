@@ -4,7 +4,7 @@
 # Ablations: gmn fit --config configs/ai2thor.yaml --config configs/ablations/<row>.yaml
 seed_everything: 0
 trainer:
-  max_epochs: 1
+  max_epochs: -1                  # training stops on model.algo.total_env_steps
   val_check_interval: 2000        # updates between validations (2000 × 12 envs × 50 steps = 1.2 M env steps)
   default_root_dir: runs/ai2thor
   logger:

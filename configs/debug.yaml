@@ -2,7 +2,7 @@
 # gmn fit --config configs/debug.yaml   (generates data/debug on first use, ~30 s)
 seed_everything: 0
 trainer:
-  max_epochs: 1
+  max_epochs: -1                  # training stops on model.algo.total_env_steps
   val_check_interval: 4
   default_root_dir: runs/debug
   logger:

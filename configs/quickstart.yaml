@@ -5,7 +5,7 @@
 # test scenes against a random agent. What differs from the paper's config: see the README.
 seed_everything: 0
 trainer:
-  max_epochs: 1
+  max_epochs: -1                  # training stops on model.algo.total_env_steps
   val_check_interval: 80          # updates between validations (80 × 16 envs × 16 steps ≈ 20 k env steps)
   default_root_dir: runs/quickstart
   logger:

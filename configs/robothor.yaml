@@ -3,7 +3,7 @@
 # (60 train / 5 val / 10 test apartments, paper Sec. V-A) at env.data_dir.
 seed_everything: 0
 trainer:
-  max_epochs: 1
+  max_epochs: -1                  # training stops on model.algo.total_env_steps
   val_check_interval: 2000        # updates between validations (2000 × 12 envs × 50 steps = 1.2 M env steps)
   default_root_dir: runs/robothor
   logger:

@@ -47,8 +47,7 @@ def quickstart(config: str = "configs/quickstart.yaml") -> dict:
     if not best:
         raise SystemExit("gmn quickstart: training wrote no checkpoint")
     run_dir = Path(trainer.log_dir)
-    cli2 = lightning_main(["test", "--config", config, "--ckpt_path", best,
-                           "--trainer.logger", "false"], run=False)
+    cli2 = lightning_main(["test", "--config", config, "--trainer.logger", "false"], run=False)
     cli2.trainer.test(cli2.model, ckpt_path=best)
     results = json.loads((Path(cli2.trainer.default_root_dir) / "test_results.json").read_text())
     final = run_dir / "test_results.json"

@@ -8,7 +8,7 @@ from gmn.train.checkpoint_io import AtomicCheckpointIO
 from gmn.train.module import NavigationModule
 
 TRAINER_DEFAULTS = {
-    "max_epochs": 1,  # one endless epoch; training stops on model.algo.total_env_steps
+    "max_epochs": -1,  # one endless epoch; training stops on model.algo.total_env_steps
     "num_sanity_val_steps": 0,  # a validation pass plays whole episodes: not a cheap sanity check
     "log_every_n_steps": 1,
     "accelerator": "auto",

@@ -35,7 +35,8 @@ CHECKPOINT_SCHEMA_VERSION = 1
 
 
 class _Ticks(IterableDataset):
-    """An endless stream of update indices; training stops on ``algo.total_env_steps``."""
+    """An endless stream of update indices; training stops on ``algo.total_env_steps``
+    (``Trainer(max_epochs=-1)``: the single epoch never ends by itself)."""
 
     def __iter__(self) -> Iterator[int]:
         i = 0
@@ -54,8 +55,10 @@ class NavigationModule(L.LightningModule):
     ) -> None:
         super().__init__()
         self.config, self.algo, self.env_cfg, self.eval_cfg = config, algo, env, evaluation
-        self.save_hyperparameters({"config": asdict(config), "algo": asdict(algo), "env": asdict(env),
-                                   "evaluation": asdict(evaluation)})
+        # Only the architecture goes into Lightning's hparams: LightningCLI re-applies checkpoint hparams
+        # over the command line on `--ckpt_path`, and a resumed run must keep its model but may change
+        # its budget or data. The full resolved config is in the run's config.yaml, W&B and checkpoint["gmn"].
+        self.save_hyperparameters({"config": asdict(config)})
         self.automatic_optimization = False
         self.policy = build_policy(config)
         self.env_steps = 0
@@ -123,6 +126,8 @@ class NavigationModule(L.LightningModule):
             # Plot everything against environment steps, not optimiser steps (SPEC §6).
             logger.experiment.define_metric("env_steps")
             logger.experiment.define_metric("*", step_metric="env_steps")
+            logger.experiment.config.update({"algo": asdict(self.algo), "env": asdict(self.env_cfg),
+                                             "evaluation": asdict(self.eval_cfg)}, allow_val_change=True)
 
     def on_fit_end(self) -> None:
         if self.collector is not None:
@@ -135,7 +140,8 @@ class NavigationModule(L.LightningModule):
 
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> int | None:
         if self.env_steps >= self.algo.total_env_steps:
-            return -1  # ends the (endless) epoch; Trainer(max_epochs=1) then ends fit
+            self.trainer.should_stop = True
+            return -1  # skip this tick; should_stop then ends fit
         return None
 
     def training_step(self, batch: Any, batch_idx: int) -> None:
@@ -177,6 +183,10 @@ class NavigationModule(L.LightningModule):
         if self.env_cfg.curriculum_start is not None:
             cap = self.curriculum_cap()
             self.log("train/curriculum_cap", float(cap if cap is not None else -1), on_step=True)
+        if self.env_steps >= self.algo.total_env_steps:
+            # Stop on the env-step budget, not an epoch count: a resumed run with a larger budget
+            # simply goes on (the data stream is endless, epochs carry no meaning here).
+            self.trainer.should_stop = True
 
     def _optimise(self, opt, loss: torch.Tensor) -> torch.Tensor:
         opt.zero_grad(set_to_none=True)
@@ -242,7 +252,9 @@ class NavigationModule(L.LightningModule):
             "model_config": asdict(self.config),
             "algo": asdict(self.algo), "env": asdict(self.env_cfg), "evaluation": asdict(self.eval_cfg),
             "env_steps": self.env_steps, "updates": self.updates,
-            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+            # Only tensors and plain Python types, so Lightning's weights_only loading accepts the file.
+            "rng": {"torch": torch.get_rng_state(), "numpy": _numpy_rng_to_plain(np.random.get_state()),
+                    "python": random.getstate(),
                     "collector": self.collector.generator.get_state() if self.collector else None},
         }
 
@@ -255,7 +267,7 @@ class NavigationModule(L.LightningModule):
         self.env_steps, self.updates = int(meta["env_steps"]), int(meta["updates"])
         rng = meta["rng"]
         torch.set_rng_state(rng["torch"])
-        np.random.set_state(rng["numpy"])
+        np.random.set_state(_numpy_rng_from_plain(rng["numpy"]))
         random.setstate(rng["python"])
         self._pending_collector_rng = rng.get("collector")
 
@@ -264,6 +276,16 @@ class NavigationModule(L.LightningModule):
         if state is not None and self.collector is not None:
             self.collector.generator.set_state(state)
         self._apply_curriculum()
+
+
+def _numpy_rng_to_plain(state: tuple) -> dict:
+    name, keys, pos, has_gauss, cached = state
+    return {"name": name, "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+            "has_gauss": int(has_gauss), "cached": float(cached)}
+
+
+def _numpy_rng_from_plain(d: dict) -> tuple:
+    return (d["name"], d["keys"].numpy().astype(np.uint32), d["pos"], d["has_gauss"], d["cached"])
 
 
 def load_policy_from_checkpoint(path: str | os.PathLike, map_location: str = "cpu"):
