@@ -1,0 +1,197 @@
+"""Per-step latency of the exported policy and of perception + policy: onnxruntime vs PyTorch eager,
+1 and 2 threads, printed as a Markdown table (SPEC §5, issue 6).
+
+    nice -n 10 .venv/bin/python scripts/bench_latency.py                  # paper size, stream + window
+    nice -n 10 .venv/bin/python scripts/bench_latency.py --modes stream --no-detector --rounds 5
+
+Models are built at the paper's size (``ModelConfig()`` defaults: d = 256, T = 35, LSTM 512,
+L_s = L_t = 2, the 22-category ai2thor vocabulary) with random weights, exported by
+``export.onnx_export.export`` to a temporary folder, and timed at the steady state (full memory,
+``gmn.models.info.steady_state``). Perception is ResNet-18 at 224² plus a randomly initialised
+DETR-ResNet-50 (6 + 6 layers, 100 queries, 91 COCO classes — the architecture of facebook/detr-
+resnet-50, no download) at ``--detector-size``. "perception + policy" is the runtime's own path,
+``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame.
+
+Timing: ``--rounds`` rounds of ``--repeats`` calls after a warm-up; each round's median, then the
+median over rounds (the spread over rounds is printed too). onnxruntime threads are set by
+``SessionOptions.intra_op_num_threads`` (it ignores OMP_NUM_THREADS), torch's by
+``torch.set_num_threads``. The machine's load average is printed before and after: the numbers
+are only as good as the machine was quiet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def timed(fn, warmup: int, repeats: int, rounds: int) -> tuple[float, float, float]:
+    """(median over rounds of the per-round median, min, max) in milliseconds."""
+    for _ in range(warmup):
+        fn()
+    medians = []
+    for _ in range(rounds):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        medians.append(1e3 * statistics.median(times))
+    return statistics.median(medians), min(medians), max(medians)
+
+
+def save_checkpoint(path: Path, config) -> None:
+    from gmn.models.build import build_policy
+
+    torch.manual_seed(0)
+    policy = build_policy(config)
+    torch.save({"state_dict": {f"policy.{k}": v for k, v in policy.state_dict().items()},
+                "gmn": {"schema_version": 1, "model_config": asdict(config)}}, path)
+
+
+def save_detr_r50(path: Path) -> None:
+    """DETR-ResNet-50's architecture (transformers' own ResNet backbone), random weights."""
+    from transformers import DetrConfig, DetrForObjectDetection, ResNetConfig
+
+    from export.perception import COCO_NAMES
+
+    torch.manual_seed(0)
+    names = sorted(set(COCO_NAMES.values()))
+    id2label = {i: (names[i] if i < len(names) else f"class_{i}") for i in range(91)}
+    backbone = ResNetConfig(layer_type="bottleneck", depths=[3, 4, 6, 3], hidden_sizes=[256, 512, 1024, 2048],
+                            out_features=["stage4"])
+    config = DetrConfig(backbone_config=backbone, num_labels=91, id2label=id2label,
+                        label2id={v: k for k, v in id2label.items()})
+    DetrForObjectDetection(config).eval().save_pretrained(str(path))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--modes", nargs="+", default=["stream", "window"], choices=["stream", "window", "write_back"])
+    p.add_argument("--threads", nargs="+", type=int, default=[1, 2])
+    p.add_argument("--repeats", type=int, default=30, help="timed policy calls per round")
+    p.add_argument("--perception-repeats", type=int, default=5, help="timed perception calls per round")
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--warmup", type=int, default=5)
+    p.add_argument("--detector-size", type=int, default=480, help="square DETR input side")
+    p.add_argument("--no-detector", action="store_true", help="ResNet-18 only as perception")
+    p.add_argument("--no-torch-perception", action="store_true", help="skip PyTorch eager perception rows")
+    p.add_argument("--keep", default=None, help="export into this folder (and keep it) instead of a temp dir")
+    p.add_argument("--json", default=None, help="also write the rows as JSON here")
+    args = p.parse_args()
+
+    from export.onnx_export import export
+    from export.perception import DetrPerNode, ResNetFeatures, build_label_map, load_detr
+    from gmn.models.config import ModelConfig
+    from gmn.models.info import steady_state
+    from gmn.train.module import load_policy_from_checkpoint
+    from gmn_edge.model import EdgeModel
+
+    load_before = os.getloadavg()
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="gmn_bench_"))
+    work.mkdir(parents=True, exist_ok=True)
+    detr_dir = None
+    if not args.no_detector:
+        detr_dir = work / "detr_r50"
+        if not (detr_dir / "config.json").exists():
+            save_detr_r50(detr_dir)
+    rows, sizes = [], {}
+    frame = np.random.default_rng(0).integers(0, 256, (300, 300, 3), dtype=np.uint8)
+    for i, mode in enumerate(args.modes):
+        ckpt = work / f"{mode}.ckpt"
+        save_checkpoint(ckpt, ModelConfig(memory_mode=mode))
+        out = work / mode
+        with_perception = i == 0
+        export(str(ckpt), str(out), detector=str(detr_dir) if (detr_dir and with_perception) else None,
+               detector_size=(args.detector_size, args.detector_size), resnet=with_perception, verify=False)
+        for f in sorted(out.glob("*.onnx")):
+            sizes[f"{mode}/{f.name}"] = f.stat().st_size
+        policy, _ = load_policy_from_checkpoint(ckpt)
+        obs, state = steady_state(policy, 1)
+        np_obs = {k: v.numpy() for k, v in obs.items()}
+        for threads in args.threads:
+            torch.set_num_threads(threads)
+            with torch.no_grad():
+                ms = timed(lambda: policy.step(obs, state), args.warmup, args.repeats, args.rounds)
+            rows.append(("policy step", mode, "PyTorch eager", threads, *ms))
+            edge = EdgeModel(out, threads=threads, perception=False)
+            np_state = {name: t.numpy() for name, t in state.to_dict().items()}
+            ms = timed(lambda: edge.policy.step(np_obs, np_state), args.warmup, args.repeats, args.rounds)
+            rows.append(("policy step", mode, "onnxruntime", threads, *ms))
+            if with_perception:
+                edge = EdgeModel(out, threads=threads, require_detector=detr_dir is not None)
+                pr = args.perception_repeats
+                image = np.ascontiguousarray(frame[:224, :224])[None]
+                ms = timed(lambda: edge.resnet.run(None, {"image": image}), 2, pr, args.rounds)
+                rows.append(("ResNet-18 224²", "-", "onnxruntime", threads, *ms))
+                if edge.detector is not None:
+                    dimg = np.zeros((1, args.detector_size, args.detector_size, 3), np.uint8)
+                    ms = timed(lambda: edge.detector.run(None, {"image": dimg}), 1, pr, args.rounds)
+                    rows.append((f"DETR-R50 {args.detector_size}²", "-", "onnxruntime", threads, *ms))
+
+                def end_to_end():
+                    o = edge.perceive(frame)
+                    o["target"] = np_obs["target"]
+                    edge.policy.step(o, np_state)
+
+                ms = timed(end_to_end, 1, pr, args.rounds)
+                rows.append(("perception + policy", mode, "onnxruntime (gmn-edge)", threads, *ms))
+                if not args.no_torch_perception:
+                    resnet = ResNetFeatures()
+                    with torch.no_grad():
+                        t_img = torch.from_numpy(image)
+                        ms = timed(lambda: resnet(t_img), 2, pr, args.rounds)
+                    rows.append(("ResNet-18 224²", "-", "PyTorch eager", threads, *ms))
+                    if detr_dir is not None:
+                        sc = edge.sidecar
+                        detr = load_detr(str(detr_dir))
+                        det = DetrPerNode(detr, sc["vocabulary"]["categories"],
+                                          build_label_map(detr.config.id2label, sc["vocabulary"]["categories"], "coco"))
+                        t_d = torch.zeros(1, args.detector_size, args.detector_size, 3, dtype=torch.uint8)
+                        with torch.no_grad():
+                            ms = timed(lambda: det(t_d), 1, pr, args.rounds)
+                        rows.append((f"DETR-R50 {args.detector_size}²", "-", "PyTorch eager", threads, *ms))
+    load_after = os.getloadavg()
+
+    print(f"\n# {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch {torch.__version__}, "
+          f"onnxruntime {__import__('onnxruntime').__version__}; load average (1/5/15 min) before "
+          f"{'/'.join(f'{x:.1f}' for x in load_before)}, after {'/'.join(f'{x:.1f}' for x in load_after)}")
+    print(f"# median over {args.rounds} rounds of per-round medians ({args.repeats} policy / "
+          f"{args.perception_repeats} perception calls per round); [min–max of round medians]\n")
+    threads = sorted(set(args.threads))
+    print("| component | memory | backend | " + " | ".join(f"{t} thread{'s' * (t > 1)} (ms)" for t in threads) + " |")
+    print("|---|---|---|" + "---|" * len(threads))
+    keys = []
+    for r in rows:
+        if r[:3] not in keys:
+            keys.append(r[:3])
+    for k in keys:
+        cells = []
+        for t in threads:
+            m = [r for r in rows if r[:3] == k and r[3] == t]
+            cells.append(f"{m[0][4]:.2f} [{m[0][5]:.2f}–{m[0][6]:.2f}]" if m else "–")
+        print(f"| {k[0]} | {k[1]} | {k[2]} | " + " | ".join(cells) + " |")
+    print("\n| file | MB |\n|---|---|")
+    for name, b in sizes.items():
+        print(f"| {name} | {b / 1e6:.1f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "sizes": sizes, "load_before": load_before,
+                                               "load_after": load_after}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
