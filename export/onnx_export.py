@@ -19,7 +19,7 @@ from typing import Optional
 import torch
 from torch import nn
 
-from export.sidecar import BATCH, FORMAT, SIDECAR_SCHEMA_VERSION, model_entry, write_sidecar
+from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, publish, write_sidecar
 from gmn.models.policy import OBS_KEYS
 from gmn.models.state import PolicyState, state_spec
 
@@ -86,7 +86,7 @@ def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[s
             torch.onnx.export(module, args, tmp, dynamo=False, opset_version=OPSET, input_names=input_names,
                               output_names=output_names, dynamic_axes=dynamic, do_constant_folding=True)
         _pin_output_shapes(tmp, module, args)
-        os.replace(tmp, path)
+        publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -172,6 +172,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         raise ValueError(f"ckpt={ckpt!r}: no such file")
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
+    # A stale sidecar must not vouch for half-written new files: it is the last thing written.
+    (out_dir / SIDECAR_NAME).unlink(missing_ok=True)
     policy, meta = load_policy_from_checkpoint(ckpt)
     vocab = load_vocabulary(policy.config.vocabulary)
     t0 = time.perf_counter()

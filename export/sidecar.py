@@ -121,6 +121,15 @@ def validate_sidecar(sidecar: dict, source: str = "sidecar") -> None:
         raise ValueError(f"{source}: vocabulary has no categories")
 
 
+def publish(tmp: str, path: str | os.PathLike) -> None:
+    """Move a finished temp file into place, readable by all (mkstemp creates it 0600, and the
+    folder is meant to be copied to a robot and read by another user)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
 def write_sidecar(out_dir: str | os.PathLike, sidecar: dict) -> Path:
     """Validate and write ``<out_dir>/gmn_model.json`` atomically."""
     validate_sidecar(sidecar)
@@ -130,7 +139,7 @@ def write_sidecar(out_dir: str | os.PathLike, sidecar: dict) -> Path:
         with os.fdopen(fd, "w") as f:
             json.dump(sidecar, f, indent=2)
             f.write("\n")
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -101,6 +101,9 @@ def cmd_run(args) -> int:
     except EdgeFault as fault:
         _err(f"{fault.kind} fault: {fault}; robot stopped, exiting ({fault.exit_code})")
         return fault.exit_code
+    except KeyboardInterrupt:  # run_episode has already sent the stop
+        _err("interrupted; robot stopped")
+        return 130
     finally:
         watchdog.close()
         frames.close()

@@ -13,7 +13,7 @@ EDGE_ROOT = Path(__file__).resolve().parents[2] / "edge_runtime"
 
 BLOCKER = textwrap.dedent("""
     import sys
-    BLOCKED = ("torch", "torchvision", "gmn", "export", "transformers", "lightning", "h5py")
+    BLOCKED = ("torch", "torchvision", "gmn", "export", "transformers", "lightning", "h5py", "onnx")
 
     class Block:
         def find_spec(self, name, path=None, target=None):
