@@ -3,6 +3,8 @@ sizes; the verifier catches a wrong model; single-file output."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -49,6 +51,7 @@ def test_policy_parity_over_an_episode_with_resets(tmp_path, checkpoints, mode):
         for s in entries:
             onnx_state[s["name"]] = (out[s["output"]] if s["update"] == "output"
                                      else np.eye(6, dtype=np.float32)[action.numpy()])
+    assert len(actions_seen) > 1  # prev_action feedback was exercised with different actions
 
 
 def test_verifier_rejects_a_model_that_differs(tmp_path, checkpoints):
@@ -80,3 +83,24 @@ def test_state_inputs_and_outputs_come_from_state_spec(tmp_path, checkpoints):
 def test_bad_checkpoint_path_is_a_value_error(tmp_path):
     with pytest.raises(ValueError, match="ckpt="):
         export(str(tmp_path / "missing.ckpt"), str(tmp_path / "out"))
+
+
+def test_gmn_export_command_line(tmp_path, checkpoints):
+    from gmn.cli import main
+
+    main(["export", "--ckpt", str(checkpoints["window"]), "--out", str(tmp_path), "--resnet", "false"])
+    sidecar = json.loads((tmp_path / "gmn_model.json").read_text())
+    assert sidecar["model_config"]["memory_mode"] == "window" and sidecar["verification"]["policy"]["batch_sizes"] == [1, 2]
+
+
+def test_failed_verification_leaves_no_sidecar(tmp_path, checkpoints, monkeypatch):
+    export(str(checkpoints["stream"]), str(tmp_path), resnet=False, verify=False)
+    assert (tmp_path / "gmn_model.json").is_file()
+
+    def disagree(*args, **kwargs):
+        raise ParityError("simulated disagreement")
+
+    monkeypatch.setattr("export.verify.verify_policy", disagree)
+    with pytest.raises(ParityError):
+        export(str(checkpoints["stream"]), str(tmp_path), resnet=False)
+    assert not (tmp_path / "gmn_model.json").exists()  # the runtime refuses this folder
