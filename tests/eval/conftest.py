@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from eval_helpers import tiny_module
+
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
@@ -18,16 +20,6 @@ def eval_data(tmp_path_factory) -> Path:
     synth(out=str(root), scenes_per_type=1, seed=0, room_types=["kitchen"], room_size=(2.5, 3.0), images=True,
           progress=False)
     return root
-
-
-def tiny_module(data_dir: Path, run_dir: Path, *extra: str):
-    """A NavigationModule from configs/debug.yaml (untrained: a real, tiny policy) on ``data_dir``."""
-    from gmn.train.cli import lightning_main
-
-    args = ["--config", str(CONFIGS / "debug.yaml"), "--model.env.data_dir", str(data_dir),
-            "--trainer.default_root_dir", str(run_dir), "--trainer.enable_progress_bar", "false",
-            "--trainer.logger", "false", "--model.evaluation.test_episodes_per_room_type", "4", *extra]
-    return lightning_main(["test", *args], run=False).model
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from conftest import tiny_module
+from eval_helpers import tiny_module
 from gmn.eval.evaluate import _interleave, fixed_episodes
 from gmn.eval.trajectory import heatmap_panel, record_trajectories, related_weights, relation_row, render_trajectories
 

@@ -17,10 +17,3 @@ def tiny_data(tmp_path_factory) -> Path:
     synth(out=str(root), scenes_per_type=1, seed=0, room_types=["kitchen"], room_size=(2.5, 3.0), images=False,
           progress=False)
     return root
-
-
-def debug_args(data_dir: Path, run_dir: Path, *extra: str) -> list[str]:
-    """`gmn fit` arguments for configs/debug.yaml pointed at the tiny data and a temp run dir."""
-    return ["--config", str(CONFIGS / "debug.yaml"), "--model.env.data_dir", str(data_dir),
-            "--trainer.default_root_dir", str(run_dir), "--trainer.enable_progress_bar", "false",
-            "--trainer.logger", "false", *extra]

@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import debug_args
+from train_helpers import debug_args
 
 
 def test_ddp_two_cpu_ranks_stay_in_sync(tiny_data, tmp_path):

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from conftest import debug_args
+from train_helpers import debug_args
 from gmn.train.cli import lightning_main
 
 LEARN = [

@@ -6,7 +6,7 @@ import json
 
 import torch
 
-from conftest import debug_args
+from train_helpers import debug_args
 from gmn.rl import update as upd
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
