@@ -163,3 +163,37 @@ def test_stdout_sink_writes_json_lines():
     sink.send({"action": "MoveAhead"})
     assert sink.stop("test") is True
     assert [json.loads(x)["action"] for x in buf.getvalue().splitlines()] == ["MoveAhead", "Stop"]
+
+
+def test_live_camera_returns_a_frame_taken_after_the_motion(monkeypatch, frames_dir):
+    def frames(self):  # a 100 Hz camera whose pixel value counts frames
+        for i in range(1000):
+            if self._stop.is_set():
+                return
+            time.sleep(0.01)
+            yield np.full((4, 4, 3), i % 256, np.uint8)
+
+    monkeypatch.setattr(FrameSource, "_frames", frames)
+    source = FrameSource(str(frames_dir))
+    source.live = True  # behave like a camera index: keep only the newest frame
+    source.open()
+    try:
+        first = int(source.read(1.0)[0, 0, 0])
+        time.sleep(0.05)  # the robot moves; the camera keeps capturing
+        later = int(source.read(1.0, newer_than=time.monotonic())[0, 0, 0])
+        assert later > first + 3  # stale frames from before the motion were skipped
+    finally:
+        source.close()
+
+
+def test_actuator_failure_is_a_fault_and_the_stop_is_still_attempted(capsys):
+    class Closed(io.StringIO):
+        def write(self, s):
+            raise OSError("broken pipe")
+
+    from gmn_edge.faults import ActuatorFault
+
+    sink = StdoutSink(Closed())
+    with pytest.raises(ActuatorFault, match="broken pipe"):
+        episode(ScriptedPolicy([0]), ListSource(10), sink)
+    assert "could not send stop" in capsys.readouterr().err  # said so, did not raise or hang
