@@ -36,13 +36,14 @@ def model_dir(tmp_path_factory, edge_checkpoints) -> Path:
 
 @pytest.fixture(scope="session")
 def policy_dirs(tmp_path_factory, edge_checkpoints) -> dict[str, Path]:
-    """Policy-only exports (no perception) per memory mode, for sim-in-the-loop."""
+    """Policy-only exports (no perception) per memory mode, for sim-in-the-loop. Unverified at
+    export (saves ~20 s): the sim test compares against PyTorch itself."""
     from export.onnx_export import export
 
     out = {}
     for mode, ckpt in edge_checkpoints.items():
         out[mode] = tmp_path_factory.mktemp(f"edge_policy_{mode}")
-        export(str(ckpt), str(out[mode]), resnet=False)
+        export(str(ckpt), str(out[mode]), resnet=False, verify=False)
     return out
 
 
