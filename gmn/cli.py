@@ -63,7 +63,15 @@ def main(argv: list[str] | None = None) -> None:
         target, rest = target[rest[0]], rest[1:]
     from jsonargparse import auto_cli
 
-    auto_cli(_resolve(target), args=rest, as_positional=False)
+    auto_cli(_resolve(target), args=[_underscore_flag(a) for a in rest], as_positional=False)
+
+
+def _underscore_flag(arg: str) -> str:
+    """Accept ``--data-dir`` as well as ``--data_dir`` (the functions' parameters use underscores)."""
+    if not arg.startswith("--") or arg == "--":
+        return arg
+    key, eq, value = arg[2:].partition("=")
+    return "--" + key.replace("-", "_") + eq + value
 
 
 if __name__ == "__main__":
