@@ -85,7 +85,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     import gymnasium as gym
 
     import gmn  # noqa: F401 - registers gmn/ObjectNav-v0
-    from gmn.eval.evaluate import _interleave, atomic_write_text, fixed_episodes
+    from gmn.eval.evaluate import _interleave, fixed_episodes
+    from gmn.io import atomic_write_text
     from gmn.eval.metrics import summarize
     from gmn_edge.loop import LoopConfig, run_episode
     from gmn_edge.model import EdgeModel

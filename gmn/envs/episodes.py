@@ -8,8 +8,6 @@ or ``env.reset(options={"episode": ep})`` plays them. The same seed gives the sa
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -19,22 +17,10 @@ from gmn.data.vocabulary import load_vocabulary
 from gmn.envs.objectnav import candidate_starts, candidate_targets
 from gmn.envs.offline import OfflineScene
 from gmn.envs.scenes import SPLITS, list_scenes
+from gmn.io import atomic_write_text
 
 EPISODES_FORMAT = "gmn-episodes"
 EPISODES_VERSION = 1
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def sample_episodes(
@@ -114,7 +100,7 @@ def make_episodes(
         "episodes_per_room_type": episodes_per_room_type,
         "episodes": episodes,
     }
-    _write_atomic(path, json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
     print(f"wrote {len(episodes)} episodes ({split}, seed {seed}) to {path}")
     return str(path)
 

@@ -204,7 +204,7 @@ def complexity(
     text = complexity_table(rows, device_name(dev))
     print(text)
     if out:
-        from gmn.eval.evaluate import atomic_write_text
+        from gmn.io import atomic_write_text
 
         atomic_write_text(Path(out) / "complexity.md", "### Table I — computational complexity\n\n" + text)
         fieldnames = ["method", "sequence_model", "memory_mode", "T", "num_nodes", "params", "flops", "peak_bytes",

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -19,20 +18,7 @@ import torch
 
 from gmn.eval.metrics import mean_std, summarize
 from gmn.eval.runner import run_episodes
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+from gmn.io import atomic_write_text
 
 
 def fixed_episodes(data_dir: str, split: str, episodes_per_room_type: int, seed: int, vocabulary: str) -> list[dict]:

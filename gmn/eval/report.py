@@ -32,7 +32,7 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
     Returns:
         {"tables": path, "csv": path, "figures": [paths], "runs": n, "skipped": [reasons]}.
     """
-    from gmn.eval.evaluate import atomic_write_text
+    from gmn.io import atomic_write_text
 
     if isinstance(runs, str):
         runs = [r.strip() for r in runs.split(",") if r.strip()]

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from gmn.eval.metrics import BUCKETS, mean_std
+from gmn.io import atomic_write_text
 from gmn.models.config import ModelConfig
 
 RESULTS_FILE = "test_results.json"
@@ -558,12 +559,6 @@ def run_records(results: dict) -> list[dict]:
                              "SR_mean": (c.get("SR") or {}).get("mean"), "SR_std": (c.get("SR") or {}).get("std"),
                              "SPL_mean": (c.get("SPL") or {}).get("mean"), "SPL_std": (c.get("SPL") or {}).get("std")})
     return recs
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    from gmn.eval.evaluate import atomic_write_text as _write
-
-    _write(path, text)
 
 
 def write_run_tables(results: dict, run_dir: str | os.PathLike) -> tuple[Path, Path]:

@@ -302,7 +302,8 @@ def trajectories(
         wandb_project: start an offline W&B run in this project and log a sample (else: log only if a
             W&B run is already active).
     """
-    from gmn.eval.evaluate import _interleave, atomic_write_text, fixed_episodes
+    from gmn.eval.evaluate import _interleave, fixed_episodes
+    from gmn.io import atomic_write_text
     from gmn.train.module import load_policy_from_checkpoint
 
     if not Path(ckpt).is_file():
