@@ -13,13 +13,9 @@ CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.fixture(scope="session")
-def eval_data(tmp_path_factory) -> Path:
-    from gmn.envs.synth.generate import synth
-
-    root = tmp_path_factory.mktemp("eval_bench")
-    synth(out=str(root), scenes_per_type=1, seed=0, room_types=["kitchen"], room_size=(2.5, 3.0), images=True,
-          progress=False)
-    return root
+def eval_data(tiny_bench) -> Path:
+    """The shared tiny generated kitchen with images (tests/conftest.py)."""
+    return tiny_bench
 
 
 @pytest.fixture(scope="session")
