@@ -9,7 +9,6 @@ import pytest
 
 from eval_helpers import tiny_module
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.fixture(scope="session")
