@@ -1,12 +1,12 @@
 # The quickstart: the built-in benchmark on 2 CPU cores in under 30 minutes (`make quickstart`).
-# Generates data/quickstart on first use (4 room types × 5 small scenes: 3 train, 1 val, 1 test each),
+# Generates data/quickstart on first use (4 room types × 4 small scenes: 2 train, 1 val, 1 test each),
 # trains a small Graph-MambaNav (stream memory) with A2C + L-sTDE shaping + a warm-up curriculum,
 # validates on the val scenes, and `gmn quickstart` then tests the best checkpoint on the held-out
 # test scenes against a random agent. What differs from the paper's config: see the README.
 seed_everything: 0
 trainer:
   max_epochs: -1                  # training stops on model.algo.total_env_steps
-  val_check_interval: 80          # updates between validations (80 × 16 envs × 16 steps ≈ 20 k env steps)
+  val_check_interval: 100         # updates between validations (100 × 16 envs × 16 steps ≈ 25.6 k env steps)
   default_root_dir: runs/quickstart
   logger:
     - class_path: lightning.pytorch.loggers.CSVLogger
@@ -32,7 +32,7 @@ model:
     algorithm: a2c
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 80000
+    total_env_steps: 120000
     lr: 0.0007
     gamma: 0.99
     gae_lambda: 1.0
@@ -41,16 +41,16 @@ model:
     max_grad_norm: 100.0
   env:
     data_dir: data/quickstart
-    synth_scenes_per_type: 5
-    synth_room_size: [2.5, 3.5]
+    synth_scenes_per_type: 4
+    synth_room_size: [2.0, 3.0]
     synth_images: false
     max_steps: 30
     shaping_coef: 0.1
     curriculum_start: 4
-    curriculum_growth_steps: 5000
+    curriculum_growth_steps: 6000
     curriculum_max: 14
   evaluation:
-    val_episodes: 24
+    val_episodes: 48
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false
