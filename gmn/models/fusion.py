@@ -38,7 +38,35 @@ class TargetAttention(nn.Module):
         self.out_proj = nn.Linear(d_model, d_model)
 
     def forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
-        """target_text (B, k) = e_{i*}; memory (B, T, N, d); valid (B, T) -> H (B, N, d)."""
+        """target_text (B, k) = e_{i*}; memory (B, T, N, d); valid (B, T) -> H (B, N, d).
+
+        Computed without projecting the memory (*why*: the keys/values of all T·N slots would
+        cost 2·T·N·d² multiply-adds every step, the bulk of the attention). With one query per
+        row the projections move to the query side exactly:
+            q_h · (W_k,h m + b_k,h)   = (W_k,hᵀ q_h) · m + q_h · b_k,h
+            Σ_t w_t (W_v,h m_t + b_v,h) = W_v,h (Σ_t w_t m_t) + b_v,h Σ_t w_t
+        (W_k,h: the head's dh rows of k_proj.weight), so the memory is only read by two
+        (T·N·d·h) products. Parameters and results are those of the usual q/k/v attention
+        (``reference_forward``; tested).
+        """
+        b, t, n, d = memory.shape
+        h, dh = self.heads, d // self.heads
+        q = self.q_proj(self.text_proj(target_text)).view(b, h, 1, dh)  # (B, h, 1, dh)
+        w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
+        q_k = (q @ w_k).squeeze(2)  # W_k,hᵀ q_h: (B, h, d)
+        q_b = (q.squeeze(2) * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (B, h)
+        tracks = memory.transpose(1, 2)  # (B, N, T, d)
+        scores = (tracks @ q_k.transpose(1, 2).unsqueeze(1)).transpose(2, 3)  # (B, N, h, T)
+        scores = (scores + q_b.view(b, 1, h, 1)) / dh**0.5
+        weights = masked_softmax(scores, (valid > 0).view(b, 1, 1, t))  # (B, N, h, T)
+        pooled = weights @ tracks  # Σ_t w_t m_t: (B, N, h, d)
+        w_v = self.v_proj.weight.view(h, dh, d).transpose(1, 2)  # (h, d, dh)
+        out = (pooled.unsqueeze(-2) @ w_v).squeeze(-2)  # (B, N, h, dh)
+        out = out + weights.sum(-1, keepdim=True) * self.v_proj.bias.view(h, dh)  # + b_v,h Σ_t w_t
+        return self.out_proj(out.reshape(b, n, d))
+
+    def reference_forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
+        """``forward`` written the usual way (project every memory slot to keys/values); for tests."""
         b, t, n, d = memory.shape
         h, dh = self.heads, d // self.heads
         q = self.q_proj(self.text_proj(target_text)).view(b, 1, h, 1, dh)  # (B, 1, h, 1, dh)

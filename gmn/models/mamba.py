@@ -4,9 +4,12 @@ Parameter names, shapes and initialisation follow ``mamba_ssm.modules.mamba_simp
 (``in_proj, conv1d, x_proj, dt_proj, A_log, D, out_proj``), so state dicts interchange with
 mamba-ssm. Unlike mamba-ssm:
 
-- ``forward`` runs on any device with a sequential reference scan (``selective_scan_ref``
-  semantics); when mamba-ssm is installed and the input lives on CUDA its fused selective-scan
-  kernel is used instead (optional extra ``mamba``, never required).
+- ``forward`` runs on any device. Without autograd and for short sequences (the node scan,
+  L = N = 22, and the window rescan, L = T) it uses ``linear_scan``, the same recurrence with
+  its per-token terms formed for the whole sequence at once (a few ops per token instead of
+  ~14 — this is what shrinks the exported ONNX step); otherwise the sequential reference scan
+  (``selective_scan_ref`` semantics, also available as ``scan_ref``). When mamba-ssm is installed and the input lives on CUDA its
+  fused selective-scan kernel is used instead (optional extra ``mamba``, never required).
 - ``step`` is *pure*: it returns new state tensors instead of ``copy_``-ing into a cache, so it
   traces and exports to ONNX.
 - ``scan(x, state, valid)`` continues from a given ``(conv_state, ssm_state)`` and returns the final
@@ -30,6 +33,34 @@ try:  # optional fused kernel (pip install gmn[mamba]); it needs CUDA.
     from mamba_ssm.ops.selective_scan_interface import selective_scan_fn as _fused_selective_scan
 except Exception:  # ImportError, or a broken CUDA build: fall back to the reference scan
     _fused_selective_scan = None
+
+
+FAST_SCAN_MAX_ELEMENTS = 1 << 23
+"""Largest (B, L, d_inner, d_state) the fast scan materialises (32 MB per float32 tensor; it holds
+three). The node scan at batch 1 is 0.18 M elements, the window rescan at paper size (B·N = 22
+tracks, T = 35) 6.3 M; training-sized rescans (B·N in the hundreds) stay on the reference loop."""
+
+
+def linear_scan(decay: Tensor, drive: Tensor, h0: Optional[Tensor] = None) -> Tensor:
+    """All states of h_t = decay_t · h_{t-1} + drive_t, h_{-1} = h0 (zero if None).
+
+    decay, drive (B, L, D, S); h0 (B, D, S). Returns h (B, L, D, S).
+
+    The same recurrence, in the same float operations, as the reference loop (so h is
+    bit-identical), but the per-token work is only the multiply-add: decay and drive come in
+    precomputed for all L, the sequence is split once along L keeping a length-1 dim, and the
+    states are concatenated once — no per-token index/unsqueeze/exp/einsum. *Why not a parallel
+    (log-depth) scan*: at L = 22 its O(L log L) element work made the exported block slower in
+    onnxruntime on one core than this O(L) loop (one d = 256 block, L = 22, interleaved on a loaded
+    2-core machine: Hillis-Steele 4.3 ms, chunked (5) 2.9 ms, reference loop 2.5 ms, this 2.0 ms);
+    on a CPU what costs is element work and op count, not depth.
+    """
+    hs = []
+    h = None if h0 is None else h0.unsqueeze(1)  # (B, 1, D, S)
+    for decay_t, drive_t in zip(decay.split(1, dim=1), drive.split(1, dim=1)):  # (B, 1, D, S) each
+        h = drive_t if h is None else decay_t * h + drive_t
+        hs.append(h)
+    return torch.cat(hs, dim=1)
 
 
 class MambaState(NamedTuple):
@@ -118,12 +149,20 @@ class Mamba(nn.Module):
         return self.scan(x, None, valid)[0]
 
     def scan(
-        self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None
+        self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None, *,
+        method: str = "auto",
     ) -> tuple[Tensor, MambaState]:
         """Scan x (B, L, d_model) from ``state`` (zero if None); returns (y (B, L, d_model), final state).
 
         ``valid`` (B, L) float/bool: tokens with 0 are skipped (see module docstring).
+        ``method``: ``"sequential"`` (the reference loop), ``"fast"`` (``linear_scan``) or
+        ``"auto"``: fast when autograd is off and (B, L, d_inner, d_state) has at most
+        ``FAST_SCAN_MAX_ELEMENTS`` elements. *Why not under autograd*: training keeps the
+        reference loop's exact float behaviour and memory profile; the fast path is for rollouts
+        and export, which run without autograd.
         """
+        if method not in ("auto", "fast", "sequential"):
+            raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast' or 'sequential'")
         batch, length, _ = x.shape
         fresh = state is None  # the fused kernel has no initial-state input
         if state is None:
@@ -146,7 +185,7 @@ class Mamba(nn.Module):
             dt = dt * valid.unsqueeze(-1)  # Δ = 0: state passes the token unchanged
         A = -torch.exp(self.A_log.float())  # (d_inner, d_state)
 
-        if fresh and self._fused_ok(x):
+        if fresh and method == "auto" and self._fused_ok(x):
             y, last = _fused_selective_scan(
                 u.contiguous(), dt.transpose(1, 2).contiguous(), A, B.transpose(1, 2).contiguous(),
                 C.transpose(1, 2).contiguous(), self.D.float(), z=z.contiguous(), delta_bias=None,
@@ -154,19 +193,35 @@ class Mamba(nn.Module):
             )
             return self.out_proj(y.transpose(1, 2)), MambaState(new_conv, last)
 
-        # Reference scan (selective_scan_ref): h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t.
-        # The (B, d_inner, d_state) terms are formed per step, not for all L at once: the
-        # (B, L, d_inner, d_state) tensors reach hundreds of MB at B·N = 352 tracks, T = 35.
+        # h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t.
         u_t = u.transpose(1, 2)  # (B, L, d_inner)
         dtu = dt * u_t  # (B, L, d_inner)
-        h = state.ssm
-        ys = []
-        for t in range(length):
-            h = torch.exp(dt[:, t].unsqueeze(-1) * A) * h + dtu[:, t].unsqueeze(-1) * B[:, t].unsqueeze(1)
-            ys.append(torch.einsum("bdn,bn->bd", h, C[:, t]))
-        y = torch.stack(ys, dim=1)  # (B, L, d_inner)
+        if method == "auto":
+            small = batch * length * self.d_inner * self.d_state <= FAST_SCAN_MAX_ELEMENTS
+            method = "fast" if small and not torch.is_grad_enabled() else "sequential"
+        if method == "fast":
+            decay = torch.exp(dt.unsqueeze(-1) * A)  # (B, L, d_inner, d_state)
+            drive = dtu.unsqueeze(-1) * B.unsqueeze(2)  # (B, L, d_inner, d_state)
+            hs = linear_scan(decay, drive, None if fresh else state.ssm)  # (B, L, d_inner, d_state)
+            y = torch.einsum("bldn,bln->bld", hs, C)  # (B, L, d_inner)
+            h = hs[:, -1]
+        else:
+            # Reference scan (selective_scan_ref). The (B, d_inner, d_state) terms are formed per
+            # step, not for all L at once: they reach hundreds of MB at B·N = 352 tracks, T = 35.
+            h = state.ssm
+            ys = []
+            for t in range(length):
+                h = torch.exp(dt[:, t].unsqueeze(-1) * A) * h + dtu[:, t].unsqueeze(-1) * B[:, t].unsqueeze(1)
+                ys.append(torch.einsum("bdn,bn->bd", h, C[:, t]))
+            y = torch.stack(ys, dim=1)  # (B, L, d_inner)
         y = (y + u_t * self.D) * self.act(z.transpose(1, 2))
         return self.out_proj(y), MambaState(new_conv, h)
+
+    def scan_ref(
+        self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None
+    ) -> tuple[Tensor, MambaState]:
+        """``scan`` with the sequential reference loop, whatever the sizes and autograd mode."""
+        return self.scan(x, state, valid, method="sequential")
 
     def _fused_ok(self, x: Tensor) -> bool:
         # The fused kernel is a speed path only: never while tracing/exporting, never on CPU.

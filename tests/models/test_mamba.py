@@ -89,3 +89,61 @@ def test_parameterisation_matches_mamba_ssm():
 def test_bad_d_conv():
     with pytest.raises(ValueError, match="d_conv"):
         Mamba(8, d_conv=1)
+
+
+@pytest.mark.parametrize("d_model,expand", [(8, 1), (16, 2), (40, 1), (24, 2)])
+def test_linear_scan_equals_sequential_reference(d_model, expand):
+    """The fast path (linear_scan) == the reference loop: outputs and final state, from a zero
+    or a carried state, with and without valid masks (leading and interior gaps)."""
+    torch.manual_seed(10 * d_model + expand)
+    m = Mamba(d_model, expand=expand)
+    with torch.no_grad():
+        m.dt_proj.bias.add_(2.0)  # larger steps Δ: decays far from 1, so an ordering error would show
+    for length in (1, 2, 7, 22, 23, 35, 40):
+        x = torch.randn(3, length, d_model)
+        valid = (torch.rand(3, length) > 0.3).float()
+        valid[0] = 1
+        valid[1, : length // 2] = 0
+        start = m.init_state(3)
+        start = type(start)(torch.randn_like(start.conv), torch.randn_like(start.ssm))
+        for state in (None, start):
+            for v in (None, valid):
+                y_ref, s_ref = m.scan_ref(x, state, v)
+                y_par, s_par = m.scan(x, state, v, method="fast")
+                torch.testing.assert_close(y_par, y_ref, atol=1e-5, rtol=0)
+                torch.testing.assert_close(s_par.ssm, s_ref.ssm, atol=1e-5, rtol=0)
+                assert torch.equal(s_par.conv, s_ref.conv)
+
+
+def test_linear_scan_gradients_match_reference():
+    torch.manual_seed(3)
+    m = Mamba(16)
+    x = torch.randn(2, 13, 16, requires_grad=True)
+    grads = []
+    for method in ("sequential", "fast"):
+        x.grad = None
+        m.zero_grad()
+        m.scan(x, method=method)[0].square().sum().backward()
+        grads.append((x.grad.clone(), m.A_log.grad.clone()))
+    torch.testing.assert_close(grads[1][0], grads[0][0], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(grads[1][1], grads[0][1], atol=1e-4, rtol=1e-4)
+
+
+def test_auto_method_fast_only_without_autograd_and_small(monkeypatch):
+    import gmn.models.mamba as mamba_module
+
+    calls = []
+    real = mamba_module.linear_scan
+    monkeypatch.setattr(mamba_module, "linear_scan", lambda *a: calls.append(1) or real(*a))
+    m = Mamba(8)
+    x = torch.randn(2, 5, 8)
+    m(x)
+    assert not calls  # autograd on: sequential
+    with torch.no_grad():
+        m(x)
+        assert len(calls) == 1
+        monkeypatch.setattr(mamba_module, "FAST_SCAN_MAX_ELEMENTS", 2 * 5 * m.d_inner * m.d_state - 1)
+        m(x)
+        assert len(calls) == 1  # too large: sequential
+    with pytest.raises(ValueError, match="method"):
+        m.scan(x, method="parallel")
