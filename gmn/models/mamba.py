@@ -44,7 +44,7 @@ tracks, T = 35) 6.3 M; training-sized rescans (B·N in the hundreds) stay on the
 def linear_scan(decay: Tensor, drive: Tensor, h0: Optional[Tensor] = None) -> Tensor:
     """All states of h_t = decay_t · h_{t-1} + drive_t, h_{-1} = h0 (zero if None).
 
-    decay, drive (B, L, D, S); h0 (B, D, S). Returns h (B, L, D, S).
+    decay, drive (B, L, *S); h0 (B, *S). Returns h (B, L, *S).
 
     The same recurrence, in the same float operations, as the reference loop (so h is
     bit-identical), but the per-token work is only the multiply-add: decay and drive come in
@@ -200,11 +200,14 @@ class Mamba(nn.Module):
             small = batch * length * self.d_inner * self.d_state <= FAST_SCAN_MAX_ELEMENTS
             method = "fast" if small and not torch.is_grad_enabled() else "sequential"
         if method == "fast":
-            decay = torch.exp(dt.unsqueeze(-1) * A)  # (B, L, d_inner, d_state)
-            drive = dtu.unsqueeze(-1) * B.unsqueeze(2)  # (B, L, d_inner, d_state)
-            hs = linear_scan(decay, drive, None if fresh else state.ssm)  # (B, L, d_inner, d_state)
-            y = torch.einsum("bldn,bln->bld", hs, C)  # (B, L, d_inner)
-            h = hs[:, -1]
+            # (d_state, d_inner) layout: d_inner innermost, so both broadcasts run along contiguous
+            # rows of d_inner (onnxruntime's broadcasting Mul is several times slower with the
+            # size-16 d_state innermost). The same scalar products as below, so h is unchanged.
+            decay = torch.exp(dt.unsqueeze(2) * A.t())  # (B, L, d_state, d_inner)
+            drive = dtu.unsqueeze(2) * B.unsqueeze(-1)  # (B, L, d_state, d_inner)
+            hs = linear_scan(decay, drive, None if fresh else state.ssm.transpose(1, 2))  # (B, L, d_state, d_inner)
+            y = (C.unsqueeze(2) @ hs).squeeze(2)  # Σ_n C_n h_n: (B, L, d_inner)
+            h = hs[:, -1].transpose(1, 2)  # (B, d_inner, d_state)
         else:
             # Reference scan (selective_scan_ref). The (B, d_inner, d_state) terms are formed per
             # step, not for all L at once: they reach hundreds of MB at B·N = 352 tracks, T = 35.
