@@ -245,6 +245,8 @@ class Mamba(nn.Module):
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
         dt = F.softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, d_inner)
         A = -torch.exp(self.A_log.float())
-        h = torch.exp(dt.unsqueeze(-1) * A) * state.ssm + (dt * u).unsqueeze(-1) * B.unsqueeze(1)  # (B, d_inner, d_state)
-        y = (torch.einsum("bdn,bn->bd", h, C) + u * self.D) * self.act(z)
+        # Δu ⊗ B and C·h as (batched) matrix products, not broadcasts: the same scalar products
+        # (bit-identical), but onnxruntime runs a broadcasting Mul over a size-16 innermost dim slowly.
+        h = torch.exp(dt.unsqueeze(-1) * A) * state.ssm + (dt * u).unsqueeze(-1) @ B.unsqueeze(1)  # (B, d_inner, d_state)
+        y = ((h @ C.unsqueeze(-1)).squeeze(-1) + u * self.D) * self.act(z)  # (B, d_inner)
         return self.out_proj(y), MambaState(window[:, :, 1:], h)
