@@ -41,5 +41,7 @@ class DenseGINE(nn.Module):
         msg = F.relu(x.unsqueeze(1) + e)  # (B, N_i, N_j, d): message from j to i
         not_self = 1.0 - torch.eye(n, dtype=x.dtype, device=x.device)
         adj = mask.unsqueeze(2) * mask.unsqueeze(1) * not_self  # (B, N_i, N_j)
-        agg = (adj.unsqueeze(-1) * msg).sum(2)  # (B, N, d)
+        # Σ_j adj_ij msg_ij as a batched (1, N) @ (N, d) product: the same sum, and onnxruntime
+        # runs it as one MatMul instead of a broadcast Mul + ReduceSum over (B, N, N, d).
+        agg = (adj.unsqueeze(-2) @ msg).squeeze(-2)  # (B, N, d)
         return self.nn((1.0 + self.eps) * x + agg)
