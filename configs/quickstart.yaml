@@ -32,7 +32,7 @@ model:
     algorithm: a2c
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 120000
+    total_env_steps: 64000          # the 120 k-step run peaked on val at 25.6 k; 64 k keeps the quickstart well under 30 min
     lr: 0.0007
     gamma: 0.99
     gae_lambda: 1.0
