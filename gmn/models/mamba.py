@@ -4,8 +4,8 @@ Parameter names, shapes and initialisation follow ``mamba_ssm.modules.mamba_simp
 (``in_proj, conv1d, x_proj, dt_proj, A_log, D, out_proj``), so state dicts interchange with
 mamba-ssm. Unlike mamba-ssm:
 
-- ``forward`` runs on any device. Without autograd and for short sequences (the node scan,
-  L = N = 22, and the window rescan, L = T) it uses ``linear_scan``, the same recurrence with
+- ``forward`` runs on any device. When traced for export and for short sequences (the node
+  scan, L = N = 22, and the window rescan, L = T) it uses ``linear_scan``, the same recurrence with
   its per-token terms formed for the whole sequence at once (a few ops per token instead of
   ~14 — this is what shrinks the exported ONNX step); otherwise the sequential reference scan
   (``selective_scan_ref`` semantics, also available as ``scan_ref``). When mamba-ssm is installed and the input lives on CUDA its
@@ -156,10 +156,11 @@ class Mamba(nn.Module):
 
         ``valid`` (B, L) float/bool: tokens with 0 are skipped (see module docstring).
         ``method``: ``"sequential"`` (the reference loop), ``"fast"`` (``linear_scan``) or
-        ``"auto"``: fast when autograd is off and (B, L, d_inner, d_state) has at most
-        ``FAST_SCAN_MAX_ELEMENTS`` elements. *Why not under autograd*: training keeps the
-        reference loop's exact float behaviour and memory profile; the fast path is for rollouts
-        and export, which run without autograd.
+        ``"auto"``: fast while tracing (the ONNX export) when (B, L, d_inner, d_state) has at
+        most ``FAST_SCAN_MAX_ELEMENTS`` elements, the reference loop otherwise. *Why only for the
+        traced graph*: the gain is in onnxruntime's per-op cost; in PyTorch eager the reference
+        loop is as fast at batch 1 and twice as fast at batch 16 (measured, one core), and
+        training keeps its exact float behaviour and memory profile.
         """
         if method not in ("auto", "fast", "sequential"):
             raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast' or 'sequential'")
@@ -198,7 +199,7 @@ class Mamba(nn.Module):
         dtu = dt * u_t  # (B, L, d_inner)
         if method == "auto":
             small = batch * length * self.d_inner * self.d_state <= FAST_SCAN_MAX_ELEMENTS
-            method = "fast" if small and not torch.is_grad_enabled() else "sequential"
+            method = "fast" if small and torch.jit.is_tracing() else "sequential"
         if method == "fast":
             # (d_state, d_inner) layout: d_inner innermost, so both broadcasts run along contiguous
             # rows of d_inner (onnxruntime's broadcasting Mul is several times slower with the

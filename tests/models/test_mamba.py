@@ -129,21 +129,22 @@ def test_linear_scan_gradients_match_reference():
     torch.testing.assert_close(grads[1][1], grads[0][1], atol=1e-4, rtol=1e-4)
 
 
-def test_auto_method_fast_only_without_autograd_and_small(monkeypatch):
+def test_auto_method_fast_only_when_traced_and_small(monkeypatch):
     import gmn.models.mamba as mamba_module
 
     calls = []
     real = mamba_module.linear_scan
     monkeypatch.setattr(mamba_module, "linear_scan", lambda *a: calls.append(1) or real(*a))
-    m = Mamba(8)
+    m = Mamba(8).requires_grad_(False)
     x = torch.randn(2, 5, 8)
-    m(x)
-    assert not calls  # autograd on: sequential
     with torch.no_grad():
-        m(x)
-        assert len(calls) == 1
+        y = m(x)
+        assert not calls  # eager: the reference loop
+        traced = torch.jit.trace(m, (x,), check_trace=False)
+        assert len(calls) == 1  # traced (export): the fast path
+        torch.testing.assert_close(traced(x), y, atol=1e-5, rtol=0)
         monkeypatch.setattr(mamba_module, "FAST_SCAN_MAX_ELEMENTS", 2 * 5 * m.d_inner * m.d_state - 1)
-        m(x)
-        assert len(calls) == 1  # too large: sequential
+        torch.jit.trace(m, (x,), check_trace=False)
+        assert len(calls) == 1  # too large: the reference loop even when traced
     with pytest.raises(ValueError, match="method"):
         m.scan(x, method="parallel")
