@@ -51,17 +51,20 @@ class TargetAttention(nn.Module):
         """
         b, t, n, d = memory.shape
         h, dh = self.heads, d // self.heads
-        q = self.q_proj(self.text_proj(target_text)).view(b, h, 1, dh)  # (B, h, 1, dh)
+        # Per-head products as (h, rows, ·) @ (h, ·, ·) batches: a matmul that broadcasts the
+        # weights over (B, N) would materialise one weight copy per row in PyTorch.
+        q = self.q_proj(self.text_proj(target_text)).view(b, h, dh)  # (B, h, dh)
         w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
-        q_k = (q @ w_k).squeeze(2)  # W_k,hᵀ q_h: (B, h, d)
-        q_b = (q.squeeze(2) * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (B, h)
+        q_k = (q.transpose(0, 1) @ w_k).transpose(0, 1)  # W_k,hᵀ q_h: (B, h, d)
+        q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (B, h)
         tracks = memory.transpose(1, 2)  # (B, N, T, d)
         scores = (tracks @ q_k.transpose(1, 2).unsqueeze(1)).transpose(2, 3)  # (B, N, h, T)
         scores = (scores + q_b.view(b, 1, h, 1)) / dh**0.5
         weights = masked_softmax(scores, (valid > 0).view(b, 1, 1, t))  # (B, N, h, T)
         pooled = weights @ tracks  # Σ_t w_t m_t: (B, N, h, d)
         w_v = self.v_proj.weight.view(h, dh, d).transpose(1, 2)  # (h, d, dh)
-        out = (pooled.unsqueeze(-2) @ w_v).squeeze(-2)  # (B, N, h, dh)
+        out = pooled.permute(2, 0, 1, 3).reshape(h, b * n, d) @ w_v  # (h, B·N, dh)
+        out = out.view(h, b, n, dh).permute(1, 2, 0, 3)  # (B, N, h, dh)
         out = out + weights.sum(-1, keepdim=True) * self.v_proj.bias.view(h, dh)  # + b_v,h Σ_t w_t
         return self.out_proj(out.reshape(b, n, d))
 
