@@ -28,6 +28,22 @@ ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Done
 DONE = ACTIONS.index("Done")  # 5
 
 
+def observation_space(num_categories: int):
+    """The gymnasium ``spaces.Dict`` of one observation (shared by every environment adapter)."""
+    from gymnasium import spaces
+
+    n = num_categories
+    return spaces.Dict(
+        {
+            "resnet": spaces.Box(-np.inf, np.inf, RESNET_SHAPE, np.float32),
+            "det_features": spaces.Box(-np.inf, np.inf, (n, DET_FEATURE_DIM), np.float32),
+            "det_boxes": spaces.Box(0.0, 1.0, (n, 4), np.float32),
+            "det_scores": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "target": spaces.Discrete(n),
+        }
+    )
+
+
 def observation_spec(num_categories: int) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """Name -> (shape, dtype) of one unbatched observation."""
     n = num_categories

@@ -27,7 +27,7 @@ from gymnasium import spaces
 from gmn.data.vocabulary import load_vocabulary
 from gmn.envs.offline import MOVE_AHEAD, OfflineScene, parse_state_key
 from gmn.envs.scenes import SPLITS, list_scenes
-from gmn.observation import ACTIONS, DET_FEATURE_DIM, DONE, RESNET_SHAPE
+from gmn.observation import ACTIONS, DONE, observation_space
 
 TRAIN_MAX_STEPS = 30  # the field's training limit
 EVAL_MAX_STEPS = 100
@@ -136,16 +136,7 @@ class ObjectNavEnv(gym.Env):
         self.episodes = None if episodes is None else list(episodes)
         self._cursor = 0
 
-        n = len(self.vocabulary)
-        self.observation_space = spaces.Dict(
-            {
-                "resnet": spaces.Box(-np.inf, np.inf, RESNET_SHAPE, np.float32),
-                "det_features": spaces.Box(-np.inf, np.inf, (n, DET_FEATURE_DIM), np.float32),
-                "det_boxes": spaces.Box(0.0, 1.0, (n, 4), np.float32),
-                "det_scores": spaces.Box(0.0, 1.0, (n,), np.float32),
-                "target": spaces.Discrete(n),
-            }
-        )
+        self.observation_space = observation_space(len(self.vocabulary))
         self.action_space = spaces.Discrete(len(ACTIONS))
         self._scene: OfflineScene | None = None
 

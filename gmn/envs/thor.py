@@ -23,7 +23,7 @@ from gymnasium import spaces
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
 from gmn.envs.offline import DETECTION_COLUMNS, best_per_category, format_state_key
 from gmn.envs.scenes import room_type_from_name
-from gmn.observation import ACTIONS, DET_FEATURE_DIM, DONE, RESNET_SHAPE
+from gmn.observation import ACTIONS, DET_FEATURE_DIM, DONE, RESNET_SHAPE, observation_space
 
 INSTALL_HINT = "the live AI2-THOR adapter needs the optional extra: pip install 'gmn[thor]' (ai2thor>=5.0)"
 
@@ -149,14 +149,7 @@ class ThorObjectNavEnv(gym.Env):
         self.horizons, self.visibility_distance = tuple(horizons), float(visibility_distance)
         self.step_penalty, self.success_reward, self.move_ahead_reward = step_penalty, success_reward, move_ahead_reward
         self.render_mode = render_mode
-        n = len(self.vocabulary)
-        self.observation_space = spaces.Dict({
-            "resnet": spaces.Box(-np.inf, np.inf, RESNET_SHAPE, np.float32),
-            "det_features": spaces.Box(-np.inf, np.inf, (n, DET_FEATURE_DIM), np.float32),
-            "det_boxes": spaces.Box(0.0, 1.0, (n, 4), np.float32),
-            "det_scores": spaces.Box(0.0, 1.0, (n,), np.float32),
-            "target": spaces.Discrete(n),
-        })
+        self.observation_space = observation_space(len(self.vocabulary))
         self.action_space = spaces.Discrete(len(ACTIONS))
         self._event = None
 

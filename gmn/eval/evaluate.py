@@ -7,14 +7,12 @@ std over the runs, for the trained policy and for the random agent on the same e
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import torch
 
 from gmn.eval.metrics import mean_std, summarize
 from gmn.eval.runner import run_episodes
@@ -55,8 +53,6 @@ def evaluate_split(policy, env_kwargs: dict, data_dir: str, split: str, episodes
                    greedy: bool, num_envs: int, seed: int, device, total_episodes: int | None = None,
                    vocabulary: str = "ai2thor", run_seed: int = 0) -> dict:
     episodes = _interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
-    import gmn  # noqa: F401
-
     def make_env():
         return gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs)
 

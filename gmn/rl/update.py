@@ -6,7 +6,7 @@ LightningModule), so gradient sync, clipping and logging stay outside the algori
 
 from __future__ import annotations
 
-from typing import Callable, Iterator
+from typing import Iterator
 
 import torch
 

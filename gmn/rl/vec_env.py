@@ -17,8 +17,6 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 
 def make_vector_env(env_kwargs: dict[str, Any], num_envs: int, seed: int, vectorization: str = "sync") -> gym.vector.VectorEnv:
     """``num_envs`` copies of gmn/ObjectNav-v0; 'async' steps them in worker processes (shared memory)."""
-    import gmn  # noqa: F401  (registers the env id)
-
     if vectorization not in ("sync", "async"):
         raise ValueError(f"env vectorization={vectorization!r}: expected 'sync' or 'async'")
     fns = [lambda: gym.make("gmn:gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs) for _ in range(num_envs)]

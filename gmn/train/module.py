@@ -8,8 +8,6 @@ which would run the environment once per worker.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import random
 import time
