@@ -71,3 +71,12 @@ def test_missing_data_dir_is_a_clear_error(tmp_path):
 
     with pytest.raises(ValueError, match="data_dir"):
         lightning_main(["fit", *debug_args(tmp_path / "nowhere", tmp_path, "--model.env.synth_scenes_per_type", "null")])
+
+
+def test_fit_generates_missing_benchmark_first(tmp_path):
+    # configs/debug.yaml sets env.synth_scenes_per_type: a missing data_dir is generated in prepare_data
+    # (the path `make quickstart` takes on a fresh machine).
+    data = tmp_path / "generated"
+    cli = lightning_main(["fit", *debug_args(data, tmp_path / "run", "--model.algo.total_env_steps", "16")])
+    assert (data / "splits.json").is_file() and (data / "FloorPlan1" / "metadata.json").is_file()
+    assert cli.model.env_steps == 16
