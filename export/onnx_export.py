@@ -141,6 +141,15 @@ def export_detector(out_dir: Path, detector: str, categories, label_map: str, si
     return path, model, {"mode": label_map, "category_to_class": mapping, "category_to_class_name": names}
 
 
+def _image_preprocessing(size: tuple[int, int]) -> dict:
+    """What the robot feeds an image model: uint8 RGB NHWC at ``size``; normalisation is in the graph."""
+    from export.perception import IMAGENET_MEAN, IMAGENET_STD
+
+    return {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB", "size": list(size),
+            "resize": "area", "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
+            "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+
+
 def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str = "coco",
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: int = 0, verify: bool = True,
@@ -189,28 +198,20 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
               f"{verification['policy']['max_abs_logit_diff']:.2e})")
     preprocessing = {}
     if resnet:
-        from export.perception import IMAGENET_MEAN, IMAGENET_STD, RESNET_INPUT
+        from export.perception import RESNET_INPUT
 
         path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
         models["resnet"] = model_entry(path, weights=module.weights_tag)
-        preprocessing["resnet"] = {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB",
-                                   "size": list(RESNET_INPUT), "resize": "area",
-                                   "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
-                                   "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+        preprocessing["resnet"] = _image_preprocessing(RESNET_INPUT)
         if verify:
             from export.verify import verify_image_model
 
             verification["resnet"] = verify_image_model(module, str(path), RESNET_INPUT)
     if detector is not None:
-        from export.perception import IMAGENET_MEAN, IMAGENET_STD
-
         size = (int(detector_size[0]), int(detector_size[1]))
         path, module, mapping = export_detector(out_dir, detector, vocab.categories, label_map, size, score_threshold)
         models["detector"] = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
-        preprocessing["detector"] = {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB",
-                                     "size": list(size), "resize": "area",
-                                     "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
-                                     "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+        preprocessing["detector"] = _image_preprocessing(size)
         if verify:
             from export.verify import verify_image_model
 

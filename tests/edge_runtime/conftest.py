@@ -3,7 +3,6 @@ tiny random DETR), an image folder and a short video, a tiny scene root for sim-
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -74,10 +73,6 @@ def short_video(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def scene_root(tmp_path_factory) -> Path:
-    from tiny_scene import KITCHEN_VISIBILITY, LIVING_VISIBILITY, write_scene
+    from tiny_scene import write_split_root
 
-    root = tmp_path_factory.mktemp("edge_scenes")
-    write_scene(root, "scene_a", KITCHEN_VISIBILITY, seed=5, metadata={"room_type": "kitchen"})
-    write_scene(root, "scene_b", LIVING_VISIBILITY, seed=6, metadata={"room_type": "living_room"})
-    (root / "splits.json").write_text(json.dumps({"train": ["scene_a"], "val": [], "test": ["scene_a", "scene_b"]}))
-    return root
+    return write_split_root(tmp_path_factory.mktemp("edge_scenes"))

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
-from tiny_scene import KITCHEN_VISIBILITY, LIVING_VISIBILITY, write_scene
+from tiny_scene import KITCHEN_VISIBILITY, LIVING_VISIBILITY, write_scene, write_split_root
 
 
 @pytest.fixture(scope="session")
@@ -24,11 +23,7 @@ def thor_root(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def synth_root(tmp_path_factory) -> Path:
     """A generator-style root with splits.json and room types in metadata.json."""
-    root = tmp_path_factory.mktemp("synth")
-    write_scene(root, "scene_a", KITCHEN_VISIBILITY, seed=5, metadata={"room_type": "kitchen"})
-    write_scene(root, "scene_b", LIVING_VISIBILITY, seed=6, metadata={"room_type": "living_room"})
-    (root / "splits.json").write_text(json.dumps({"train": ["scene_a"], "val": [], "test": ["scene_a", "scene_b"]}))
-    return root
+    return write_split_root(tmp_path_factory.mktemp("synth"))
 
 
 @pytest.fixture

@@ -121,3 +121,12 @@ def write_scene(
             for s in all_states():
                 f.create_dataset(s, data=rng.integers(0, 255, (8, 8, 3), dtype=np.uint8))
     return d
+
+
+def write_split_root(root: Path) -> Path:
+    """A generator-style root: a kitchen and a living room with room types in metadata.json and a
+    splits.json (train: scene_a; test: scene_a, scene_b)."""
+    write_scene(root, "scene_a", KITCHEN_VISIBILITY, seed=5, metadata={"room_type": "kitchen"})
+    write_scene(root, "scene_b", LIVING_VISIBILITY, seed=6, metadata={"room_type": "living_room"})
+    (root / "splits.json").write_text(json.dumps({"train": ["scene_a"], "val": [], "test": ["scene_a", "scene_b"]}))
+    return root
