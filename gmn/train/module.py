@@ -30,6 +30,7 @@ from gmn.rl.vec_env import make_vector_env
 from gmn.train.config import AlgoConfig, EnvConfig, EvalConfig
 
 CHECKPOINT_SCHEMA_VERSION = 1
+_UNSET = object()  # "no curriculum cap sent to the envs yet" (None is a real cap: start anywhere)
 
 
 class _Ticks(IterableDataset):
@@ -64,6 +65,7 @@ class NavigationModule(L.LightningModule):
         self.collector: RolloutCollector | None = None
         self.recent: deque[dict] = deque(maxlen=200)
         self._t_last = None
+        self._applied_cap: object = _UNSET
 
     # ---- helpers -------------------------------------------------------------------------
     def env_kwargs(self, split: str, training: bool) -> dict[str, Any]:
@@ -117,6 +119,7 @@ class NavigationModule(L.LightningModule):
         seed = self.algo.seed + 1000 * self.global_rank
         envs = make_vector_env(self.env_kwargs("train", True), self.algo.num_envs, seed, self.env_cfg.vectorization)
         self.collector = RolloutCollector(envs, self.policy, self.algo.rollout_steps, self.device, seed)
+        self._applied_cap = _UNSET  # fresh envs: the cap must be sent again
         self._apply_curriculum()
         self._t_last = time.perf_counter()
         logger = self.logger
@@ -133,8 +136,13 @@ class NavigationModule(L.LightningModule):
             self.collector = None
 
     def _apply_curriculum(self) -> None:
-        if self.collector is not None and self.env_cfg.curriculum_start is not None:
-            self.collector.envs.set_attr("start_max_distance", self.curriculum_cap())
+        # Only when the cap changes: with async envs every set_attr is a round trip to each worker.
+        if self.collector is None or self.env_cfg.curriculum_start is None:
+            return
+        cap = self.curriculum_cap()
+        if cap != self._applied_cap:
+            self.collector.envs.set_attr("start_max_distance", cap)
+            self._applied_cap = cap
 
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> int | None:
         if self.env_steps >= self.algo.total_env_steps:
