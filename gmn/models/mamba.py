@@ -41,6 +41,16 @@ three). The node scan at batch 1 is 0.18 M elements, the window rescan at paper 
 tracks, T = 35) 6.3 M; training-sized rescans (B·N in the hundreds) stay on the reference loop."""
 
 
+def softplus(x: Tensor) -> Tensor:
+    """``F.softplus`` (β = 1). While tracing (the ONNX export) it is written as
+    ReLU(x) + log(1 + exp(-|x|)), the same function to float rounding (|difference| < 1e-7):
+    onnxruntime's ``Softplus`` kernel is scalar — 170 µs for the (22, 512) Δ of one block on one
+    core, 43 µs for these five vectorised ops (``scripts/bench_latency.py`` profile)."""
+    if torch.jit.is_tracing():
+        return F.relu(x) + torch.log(1.0 + torch.exp(-x.abs()))
+    return F.softplus(x)
+
+
 def linear_scan(decay: Tensor, drive: Tensor, h0: Optional[Tensor] = None) -> Tensor:
     """All states of h_t = decay_t · h_{t-1} + drive_t, h_{-1} = h0 (zero if None).
 
@@ -64,10 +74,15 @@ def linear_scan(decay: Tensor, drive: Tensor, h0: Optional[Tensor] = None) -> Te
 
 
 class MambaState(NamedTuple):
-    """Recurrent state of one Mamba block for a batch of sequences."""
+    """Recurrent state of one Mamba block for a batch of sequences.
 
-    conv: Tensor  # (B, d_inner, d_conv - 1): the last d_conv - 1 conv inputs
-    ssm: Tensor  # (B, d_inner, d_state)
+    *Layout*: d_inner last — the transpose of mamba_ssm's inference cache ((B, d_inner, d_conv),
+    (B, d_inner, d_state)). Every per-token broadcast and slice then runs along contiguous rows of
+    d_inner; onnxruntime runs a broadcast over a size-16 innermost dim ~4× slower (209 vs 49 µs for
+    Δ ⊗ A of 22 tracks) and slices the innermost dim as a strided copy."""
+
+    conv: Tensor  # (B, d_conv - 1, d_inner): the last d_conv - 1 conv inputs, oldest first
+    ssm: Tensor  # (B, d_state, d_inner)
 
 
 class Mamba(nn.Module):
@@ -139,8 +154,8 @@ class Mamba(nn.Module):
     def init_state(self, batch_size: int, device=None, dtype=torch.float32) -> MambaState:
         """Zero state: equivalent to the zero padding of a sequence start."""
         return MambaState(
-            torch.zeros(batch_size, self.d_inner, self.d_conv - 1, device=device, dtype=dtype),
-            torch.zeros(batch_size, self.d_inner, self.d_state, device=device, dtype=dtype),
+            torch.zeros(batch_size, self.d_conv - 1, self.d_inner, device=device, dtype=dtype),
+            torch.zeros(batch_size, self.d_state, self.d_inner, device=device, dtype=dtype),
         )
 
     # -- sequence --------------------------------------------------------------------------------
@@ -171,55 +186,65 @@ class Mamba(nn.Module):
         if valid is not None:
             valid = valid.to(x.dtype)
             x = x * valid.unsqueeze(-1)
-        xz = self.in_proj(x).transpose(1, 2)  # (B, 2*d_inner, L)
-        u, z = xz.chunk(2, dim=1)  # (B, d_inner, L) each
+        u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, L, d_inner) each
         # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
         # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
-        u_pad = torch.cat([state.conv, u], dim=2)  # (B, d_inner, L + d_conv - 1)
-        new_conv = u_pad[:, :, -(self.d_conv - 1):]
-        u = self.act(F.conv1d(u_pad, self.conv1d.weight, self.conv1d.bias, groups=self.d_inner))  # (B, d_inner, L)
+        u_pad = torch.cat([state.conv, u], dim=1)  # (B, L + d_conv - 1, d_inner)
+        new_conv = u_pad[:, -(self.d_conv - 1):]  # (B, d_conv - 1, d_inner)
+        u = self.act(self._causal_conv(u_pad, length))  # (B, L, d_inner)
 
-        x_dbl = self.x_proj(u.transpose(1, 2))  # (B, L, dt_rank + 2*d_state)
-        dt, B, C = torch.split(x_dbl, [self.dt_rank, self.d_state, self.d_state], dim=-1)
-        dt = F.softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, L, d_inner)
+        dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, L, d_inner)
         if valid is not None:
             dt = dt * valid.unsqueeze(-1)  # Δ = 0: state passes the token unchanged
         A = -torch.exp(self.A_log.float())  # (d_inner, d_state)
 
         if fresh and method == "auto" and self._fused_ok(x):
             y, last = _fused_selective_scan(
-                u.contiguous(), dt.transpose(1, 2).contiguous(), A, B.transpose(1, 2).contiguous(),
-                C.transpose(1, 2).contiguous(), self.D.float(), z=z.contiguous(), delta_bias=None,
+                u.transpose(1, 2).contiguous(), dt.transpose(1, 2).contiguous(), A, B.transpose(1, 2).contiguous(),
+                C.transpose(1, 2).contiguous(), self.D.float(), z=z.transpose(1, 2).contiguous(), delta_bias=None,
                 delta_softplus=False, return_last_state=True,
-            )
-            return self.out_proj(y.transpose(1, 2)), MambaState(new_conv, last)
+            )  # y (B, d_inner, L), last (B, d_inner, d_state)
+            return self.out_proj(y.transpose(1, 2)), MambaState(new_conv, last.transpose(1, 2))
 
-        # h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t.
-        u_t = u.transpose(1, 2)  # (B, L, d_inner)
-        dtu = dt * u_t  # (B, L, d_inner)
+        # h_t = exp(Δ_t A) h_{t-1} + Δ_t B_t u_t ; y_t = C_t h_t, with h (d_state, d_inner).
+        dtu = dt * u  # (B, L, d_inner)
+        At = A.t()  # (d_state, d_inner)
         if method == "auto":
             small = batch * length * self.d_inner * self.d_state <= FAST_SCAN_MAX_ELEMENTS
             method = "fast" if small and torch.jit.is_tracing() else "sequential"
         if method == "fast":
-            # (d_state, d_inner) layout: d_inner innermost, so both broadcasts run along contiguous
-            # rows of d_inner (onnxruntime's broadcasting Mul is several times slower with the
-            # size-16 d_state innermost). The same scalar products as below, so h is unchanged.
-            decay = torch.exp(dt.unsqueeze(2) * A.t())  # (B, L, d_state, d_inner)
+            decay = torch.exp(dt.unsqueeze(2) * At)  # (B, L, d_state, d_inner)
             drive = dtu.unsqueeze(2) * B.unsqueeze(-1)  # (B, L, d_state, d_inner)
-            hs = linear_scan(decay, drive, None if fresh else state.ssm.transpose(1, 2))  # (B, L, d_state, d_inner)
+            hs = linear_scan(decay, drive, None if fresh else state.ssm)  # (B, L, d_state, d_inner)
             y = (C.unsqueeze(2) @ hs).squeeze(2)  # Σ_n C_n h_n: (B, L, d_inner)
-            h = hs[:, -1].transpose(1, 2)  # (B, d_inner, d_state)
+            h = hs[:, -1]  # (B, d_state, d_inner)
         else:
-            # Reference scan (selective_scan_ref). The (B, d_inner, d_state) terms are formed per
+            # Reference scan (selective_scan_ref). The (B, d_state, d_inner) terms are formed per
             # step, not for all L at once: they reach hundreds of MB at B·N = 352 tracks, T = 35.
             h = state.ssm
             ys = []
             for t in range(length):
-                h = torch.exp(dt[:, t].unsqueeze(-1) * A) * h + dtu[:, t].unsqueeze(-1) * B[:, t].unsqueeze(1)
-                ys.append(torch.einsum("bdn,bn->bd", h, C[:, t]))
+                h = torch.exp(dt[:, t].unsqueeze(1) * At) * h + dtu[:, t].unsqueeze(1) * B[:, t].unsqueeze(-1)
+                ys.append(torch.einsum("bnd,bn->bd", h, C[:, t]))
             y = torch.stack(ys, dim=1)  # (B, L, d_inner)
-        y = (y + u_t * self.D) * self.act(z.transpose(1, 2))
+        y = (y + u * self.D) * self.act(z)
         return self.out_proj(y), MambaState(new_conv, h)
+
+    def _causal_conv(self, u_pad: Tensor, length: int) -> Tensor:
+        """Depthwise conv of u_pad (B, L + d_conv - 1, d_inner) -> (B, L, d_inner), no activation.
+
+        ``F.conv1d`` in eager; while tracing, the sum of d_conv shifted slices times per-channel
+        weights (the same products: onnxruntime's depthwise ``Conv`` plus the two layout
+        transposes around it cost ~3× these slices, 140 vs 45 µs for one (22, 512) block)."""
+        w = self.conv1d.weight[:, 0, :]  # (d_inner, d_conv)
+        if torch.jit.is_tracing():
+            out = u_pad[:, 0:length] * w[:, 0]
+            for k in range(1, self.d_conv):
+                out = out + u_pad[:, k:k + length] * w[:, k]
+        else:
+            out = F.conv1d(u_pad.transpose(1, 2), self.conv1d.weight, None, groups=self.d_inner).transpose(1, 2)
+        return out if self.conv1d.bias is None else out + self.conv1d.bias
 
     def scan_ref(
         self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None
@@ -238,16 +263,14 @@ class Mamba(nn.Module):
     def step(self, x: Tensor, state: MambaState) -> tuple[Tensor, MambaState]:
         """One token x (B, d_model) -> (y (B, d_model), new state). Pure: no in-place writes."""
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, d_inner) each
-        window = torch.cat([state.conv, u.unsqueeze(-1)], dim=-1)  # (B, d_inner, d_conv)
-        u = (window * self.conv1d.weight[:, 0, :]).sum(-1)  # (B, d_inner)
+        window = torch.cat([state.conv, u.unsqueeze(1)], dim=1)  # (B, d_conv, d_inner)
+        u = (window * self.conv1d.weight[:, 0, :].t()).sum(1)  # (B, d_inner)
         if self.conv1d.bias is not None:
             u = u + self.conv1d.bias
         u = self.act(u)
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
-        dt = F.softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, d_inner)
-        A = -torch.exp(self.A_log.float())
-        # Δu ⊗ B and C·h as (batched) matrix products, not broadcasts: the same scalar products
-        # (bit-identical), but onnxruntime runs a broadcasting Mul over a size-16 innermost dim slowly.
-        h = torch.exp(dt.unsqueeze(-1) * A) * state.ssm + (dt * u).unsqueeze(-1) @ B.unsqueeze(1)  # (B, d_inner, d_state)
-        y = ((h @ C.unsqueeze(-1)).squeeze(-1) + u * self.D) * self.act(z)  # (B, d_inner)
-        return self.out_proj(y), MambaState(window[:, :, 1:], h)
+        dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, d_inner)
+        At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
+        h = torch.exp(dt.unsqueeze(1) * At) * state.ssm + (dt * u).unsqueeze(1) * B.unsqueeze(-1)  # (B, d_state, d_inner)
+        y = ((C.unsqueeze(1) @ h).squeeze(1) + u * self.D) * self.act(z)  # Σ_n C_n h_n: (B, d_inner)
+        return self.out_proj(y), MambaState(window[:, 1:], h)

@@ -11,8 +11,8 @@ lstm_h          (B, lstm_layers, H)                 LSTM hidden state (nn.LSTM's
 lstm_c          (B, lstm_layers, H)                 transposed inside ``step``)
 memory          (B, T, N, d)                        FIFO memory M, oldest slot first
 memory_valid    (B, T) float                        1 = filled slot
-scan_conv       (B, L_t, N, d_inner, d_conv - 1)    ``stream``: per-track Mamba conv states
-scan_ssm        (B, L_t, N, d_inner, d_state)       ``stream``: per-track Mamba SSM states
+scan_conv       (B, L_t, N, d_conv - 1, d_inner)    ``stream``: per-track Mamba conv states
+scan_ssm        (B, L_t, N, d_state, d_inner)       ``stream``: per-track Mamba SSM states
 prev_action     (B, num_actions) float              one-hot of the previous action, 0 = none
 ==============  ==================================  ===========================================
 
@@ -66,8 +66,8 @@ def field_shapes(config: ModelConfig, batch_size: int, num_nodes: Optional[int] 
         "lstm_c": (batch_size, c.lstm_layers, c.lstm_hidden),
         "memory": (batch_size, memory_slots, num_nodes, c.d_model),
         "memory_valid": (batch_size, memory_slots),
-        "scan_conv": (batch_size, scan_layers, num_nodes, d_inner, c.d_conv - 1),
-        "scan_ssm": (batch_size, scan_layers, num_nodes, d_inner, c.d_state),
+        "scan_conv": (batch_size, scan_layers, num_nodes, c.d_conv - 1, d_inner),
+        "scan_ssm": (batch_size, scan_layers, num_nodes, c.d_state, d_inner),
         "prev_action": (batch_size, c.num_actions),
     }
 

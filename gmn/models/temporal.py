@@ -76,7 +76,7 @@ class TemporalScan(nn.Module):
         return u.reshape(b, n, t, d).permute(0, 2, 1, 3)  # Permute⁻¹: (B, T, N, d)
 
     def scan_step(self, x: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """One stream step. x (B, N, d); conv (B, L_t, N, d_inner, d_conv-1); ssm (B, L_t, N, d_inner, d_state)."""
+        """One stream step. x (B, N, d); conv (B, L_t, N, d_conv-1, d_inner); ssm (B, L_t, N, d_state, d_inner)."""
         b, n, d = x.shape
         u = x.reshape(b * n, d)
         new_conv, new_ssm = [], []

@@ -195,7 +195,7 @@ def test_state_spec(embeddings, variant, omitted):
     rebuilt = PolicyState.from_dict(d, c, N)
     assert all(torch.equal(x, y) for x, y in zip(rebuilt, state))
     if variant == "stream":
-        assert dict((f.name, f.shape) for f in spec)["scan_ssm"] == (3, c.temporal_layers, N, 2 * c.d_model, c.d_state)
+        assert dict((f.name, f.shape) for f in spec)["scan_ssm"] == (3, c.temporal_layers, N, c.d_state, 2 * c.d_model)
     # the default N comes from the configured vocabulary (ai2thor: 22)
     assert state_spec(c, 1)[0].shape == (1, c.lstm_layers, c.lstm_hidden)
 
