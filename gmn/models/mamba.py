@@ -181,17 +181,18 @@ class Mamba(nn.Module):
             raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast' or 'sequential'")
         batch, length, _ = x.shape
         fresh = state is None  # the fused kernel has no initial-state input
-        if state is None:
-            state = self.init_state(batch, device=x.device, dtype=x.dtype)
         if valid is not None:
             valid = valid.to(x.dtype)
             x = x * valid.unsqueeze(-1)
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, L, d_inner) each
         # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
         # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
-        u_pad = torch.cat([state.conv, u], dim=1)  # (B, L + d_conv - 1, d_inner)
+        if fresh:  # zero padding (a Pad op in the export, not zeros built from traced shapes)
+            u_pad = F.pad(u, (0, 0, self.d_conv - 1, 0))  # (B, L + d_conv - 1, d_inner)
+        else:
+            u_pad = torch.cat([state.conv, u], dim=1)
         new_conv = u_pad[:, -(self.d_conv - 1):]  # (B, d_conv - 1, d_inner)
-        u = self.act(self._causal_conv(u_pad, length))  # (B, L, d_inner)
+        u = self.act(self._causal_conv(u_pad))  # (B, L, d_inner)
 
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
         dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, L, d_inner)
@@ -222,7 +223,7 @@ class Mamba(nn.Module):
         else:
             # Reference scan (selective_scan_ref). The (B, d_state, d_inner) terms are formed per
             # step, not for all L at once: they reach hundreds of MB at B·N = 352 tracks, T = 35.
-            h = state.ssm
+            h = u.new_zeros(batch, self.d_state, self.d_inner) if fresh else state.ssm
             ys = []
             for t in range(length):
                 h = torch.exp(dt[:, t].unsqueeze(1) * At) * h + dtu[:, t].unsqueeze(1) * B[:, t].unsqueeze(-1)
@@ -231,7 +232,7 @@ class Mamba(nn.Module):
         y = (y + u * self.D) * self.act(z)
         return self.out_proj(y), MambaState(new_conv, h)
 
-    def _causal_conv(self, u_pad: Tensor, length: int) -> Tensor:
+    def _causal_conv(self, u_pad: Tensor) -> Tensor:
         """Depthwise conv of u_pad (B, L + d_conv - 1, d_inner) -> (B, L, d_inner), no activation.
 
         ``F.conv1d`` in eager; while tracing, the sum of d_conv shifted slices times per-channel
@@ -239,9 +240,10 @@ class Mamba(nn.Module):
         transposes around it cost ~3× these slices, 140 vs 45 µs for one (22, 512) block)."""
         w = self.conv1d.weight[:, 0, :]  # (d_inner, d_conv)
         if torch.jit.is_tracing():
-            out = u_pad[:, 0:length] * w[:, 0]
+            last = self.d_conv - 1  # slice ends relative to the end: constants in the graph
+            out = u_pad[:, 0:-last] * w[:, 0]
             for k in range(1, self.d_conv):
-                out = out + u_pad[:, k:k + length] * w[:, k]
+                out = out + u_pad[:, k:(k - last) or None] * w[:, k]
         else:
             out = F.conv1d(u_pad.transpose(1, 2), self.conv1d.weight, None, groups=self.d_inner).transpose(1, 2)
         return out if self.conv1d.bias is None else out + self.conv1d.bias
@@ -261,16 +263,20 @@ class Mamba(nn.Module):
 
     # -- one token -------------------------------------------------------------------------------
     def step(self, x: Tensor, state: MambaState) -> tuple[Tensor, MambaState]:
-        """One token x (B, d_model) -> (y (B, d_model), new state). Pure: no in-place writes."""
-        u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, d_inner) each
-        window = torch.cat([state.conv, u.unsqueeze(1)], dim=1)  # (B, d_conv, d_inner)
-        u = (window * self.conv1d.weight[:, 0, :].t()).sum(1)  # (B, d_inner)
+        """One token x (*, d_model) -> (y (*, d_model), new state). Pure: no in-place writes.
+
+        Any leading dims (*) — a batch (B,) or B × N object tracks — with the state's conv
+        (*, d_conv - 1, d_inner) and ssm (*, d_state, d_inner); no reshapes, so the exported graph
+        carries no shape arithmetic."""
+        u, z = self.in_proj(x).chunk(2, dim=-1)  # (*, d_inner) each
+        window = torch.cat([state.conv, u.unsqueeze(-2)], dim=-2)  # (*, d_conv, d_inner)
+        u = (window * self.conv1d.weight[:, 0, :].t()).sum(-2)  # (*, d_inner)
         if self.conv1d.bias is not None:
             u = u + self.conv1d.bias
         u = self.act(u)
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
-        dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, d_inner)
+        dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (*, d_inner)
         At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
-        h = torch.exp(dt.unsqueeze(1) * At) * state.ssm + (dt * u).unsqueeze(1) * B.unsqueeze(-1)  # (B, d_state, d_inner)
-        y = ((C.unsqueeze(1) @ h).squeeze(1) + u * self.D) * self.act(z)  # Σ_n C_n h_n: (B, d_inner)
-        return self.out_proj(y), MambaState(window[:, 1:], h)
+        h = torch.exp(dt.unsqueeze(-2) * At) * state.ssm + (dt * u).unsqueeze(-2) * B.unsqueeze(-1)  # (*, d_state, d_inner)
+        y = ((C.unsqueeze(-2) @ h).squeeze(-2) + u * self.D) * self.act(z)  # Σ_n C_n h_n: (*, d_inner)
+        return self.out_proj(y), MambaState(window[..., 1:, :], h)

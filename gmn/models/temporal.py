@@ -76,18 +76,17 @@ class TemporalScan(nn.Module):
         return u.reshape(b, n, t, d).permute(0, 2, 1, 3)  # Permute⁻¹: (B, T, N, d)
 
     def scan_step(self, x: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """One stream step. x (B, N, d); conv (B, L_t, N, d_conv-1, d_inner); ssm (B, L_t, N, d_state, d_inner)."""
-        b, n, d = x.shape
-        u = x.reshape(b * n, d)
+        """One stream step. x (B, N, d); conv (B, L_t, N, d_conv-1, d_inner); ssm (B, L_t, N, d_state, d_inner).
+
+        ``Mamba.step`` takes the (B, N) track dims as they are (no reshape to B·N rows)."""
+        u = x
         new_conv, new_ssm = [], []
         for layer, (norm, mixer) in enumerate(zip(self.norms, self.mixers)):
-            state = MambaState(conv[:, layer].reshape(b * n, *conv.shape[3:]),
-                               ssm[:, layer].reshape(b * n, *ssm.shape[3:]))
-            y, state = mixer.step(norm(u), state)
+            y, state = mixer.step(norm(u), MambaState(conv[:, layer], ssm[:, layer]))
             u = u + y
-            new_conv.append(state.conv.reshape(b, n, *conv.shape[3:]))
-            new_ssm.append(state.ssm.reshape(b, n, *ssm.shape[3:]))
-        return self.norm_out(u).reshape(b, n, d), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
+            new_conv.append(state.conv)
+            new_ssm.append(state.ssm)
+        return self.norm_out(u), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
 
     def forward(self, x: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
         """x (B, N, d) = X_t. Returns (attended (B, T, N, d), memory, valid, conv, ssm) — the new state."""
