@@ -5,6 +5,13 @@ graph (no data-dependent control flow), the exporter writes one self-contained f
 exporter writes ``.onnx.data`` unless ``external_data=False``), maps ``nn.LSTM`` with explicit
 (h, c) to the ONNX LSTM op, and exports in seconds. Every model has a dynamic batch dim ``B``;
 that it really is dynamic is checked by running onnxruntime at batch 1 and 2.
+
+``quantize="lstm"`` (opt-in) stores the 2-layer LSTM's weights as int8: onnxruntime's
+``quantize_dynamic`` turns the ONNX ``LSTM`` into its ``DynamicQuantizeLSTM`` (per-channel int8
+weights, activations quantized per step), part of every onnxruntime CPU build. The LSTM reads
+38 MB of float32 weights per step — memory-bound, ~2.2 ms of the paper-size step on one core here
+— and 9.6 MB as int8. Not exact: the export then checks the int8 model against the float32
+PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many greedy actions agree.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 import torch
 from torch import nn
@@ -27,6 +34,11 @@ POLICY_FILE = "policy.onnx"
 RESNET_FILE = "resnet18.onnx"
 DETECTOR_FILE = "detector.onnx"
 OPSET = 17
+QUANTIZE = ("lstm",)
+"""What ``quantize`` accepts: ``"lstm"`` = int8 weights for the LSTM (DynamicQuantizeLSTM)."""
+QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 5e-2
+"""Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
+per step, for logits and values (measured: see docs/export.md)."""
 
 
 class PolicyStepGraph(nn.Module):
@@ -116,6 +128,24 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], d
     return path, entries, observation
 
 
+def quantize_policy(path: Path, quantize: str) -> dict:
+    """Rewrite ``path`` (policy.onnx) with int8 LSTM weights, atomically; returns the sidecar record."""
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    if quantize not in QUANTIZE:
+        raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
+    os.close(fd)
+    try:
+        quantize_dynamic(str(path), tmp, op_types_to_quantize=["LSTM"], weight_type=QuantType.QInt8, per_channel=True)
+        publish(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": ["LSTM -> DynamicQuantizeLSTM"],
+            "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
+
+
 def export_resnet(out_dir: Path, weights: Optional[str], seed: int) -> tuple[Path, nn.Module]:
     from export.perception import RESNET_INPUT, ResNetFeatures
 
@@ -153,7 +183,7 @@ def _image_preprocessing(size: tuple[int, int]) -> dict:
 def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str = "coco",
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: int = 0, verify: bool = True,
-           verify_steps: Optional[int] = None) -> dict:
+           verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm"]] = None) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -170,6 +200,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         resnet_seed: seed of that random backbone (the data's ``backbone_seed``).
         verify: run the onnxruntime-vs-PyTorch checks (policy always at batch 1 and 2).
         verify_steps: steps per verification episode (default memory_length + 8).
+        quantize: None (float32, exact) or 'lstm' (int8 LSTM weights; ~2 ms less per step at the
+            paper's size on one core; checked against float32 within ``QUANTIZED_ATOL``).
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
@@ -179,6 +211,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
 
     if not Path(ckpt).is_file():
         raise ValueError(f"ckpt={ckpt!r}: no such file")
+    if quantize is not None and quantize not in QUANTIZE:
+        raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     # A stale sidecar must not vouch for half-written new files: it is the last thing written.
@@ -187,15 +221,19 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     vocab = load_vocabulary(policy.config.vocabulary)
     t0 = time.perf_counter()
     path, state_entries, observation = export_policy(policy, out_dir)
-    models = {"policy": model_entry(path)}
+    quantization = quantize_policy(path, quantize) if quantize is not None else None
+    models = {"policy": model_entry(path, quantization=quantization)}
     verification = {}
     if verify:
         from export.verify import verify_policy
 
-        verification["policy"] = verify_policy(policy, str(path), state_entries, steps=verify_steps)
-        print(f"gmn export: policy parity OK at batch {verification['policy']['batch_sizes']} over "
-              f"{verification['policy']['steps']} steps with resets (max |logit diff| "
-              f"{verification['policy']['max_abs_logit_diff']:.2e})")
+        v = verify_policy(policy, str(path), state_entries, steps=verify_steps,
+                          atol=QUANTIZED_ATOL if quantize else 1e-4, rtol=QUANTIZED_RTOL if quantize else 0.0,
+                          exact_actions=quantize is None)
+        verification["policy"] = v
+        print(f"gmn export: policy {'(int8 LSTM) ' if quantize else ''}parity OK at batch {v['batch_sizes']} over "
+              f"{v['steps']} steps with resets (max |logit diff| {v['max_abs_logit_diff']:.2e}, greedy actions "
+              f"agree {v['actions_agree']}/{v['actions_total']})")
     preprocessing = {}
     if resnet:
         from export.perception import RESNET_INPUT

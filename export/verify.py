@@ -5,7 +5,9 @@ onnxruntime side by side, at each batch size given (two: exporters can silently 
 dimension marked dynamic). Each row has a reset inside its episode, at a different step per row,
 after the FIFO memory has wrapped for row 0. PyTorch's greedy actions drive both sides; the ONNX
 side feeds its *own* state outputs back (as the robot does), so drift would accumulate. It fails
-unless every ONNX argmax equals PyTorch's and logits and values agree within ``atol``.
+unless every ONNX argmax equals PyTorch's and logits and values agree within ``atol``; for an
+int8 export (``exact_actions=False``) only the tolerance is enforced and the greedy-action
+agreement is counted and reported.
 """
 
 from __future__ import annotations
@@ -52,14 +54,17 @@ def _session(path: str, threads: int = 1):
 
 @torch.no_grad()
 def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes=(1, 2), steps: int | None = None,
-                  atol: float = 1e-4, seed: int = 0) -> dict:
-    """Returns ``{"batch_sizes", "steps", "resets", "max_abs_logit_diff", "max_abs_value_diff"}``;
-    raises ParityError on the first disagreement (step, row, both action choices, the difference)."""
+                  atol: float = 1e-4, seed: int = 0, exact_actions: bool = True, rtol: float = 0.0) -> dict:
+    """Returns ``{"batch_sizes", "steps", "resets", "max_abs_logit_diff", "max_abs_value_diff",
+    "actions_agree", "actions_total", "atol"}``; raises ParityError on the first disagreement (step,
+    row, both action choices, the difference). A step passes when |ONNX - PyTorch| ≤ atol + rtol ·
+    max |PyTorch| for its logits and for its values."""
     config = policy.config
     steps = steps if steps is not None else config.memory_length + 8
     session = _session(onnx_path)
     num_actions = config.num_actions
     worst_logit, worst_value = 0.0, 0.0
+    agree = total = 0
     resets = {}
     for batch in batch_sizes:
         obs_seq = synthetic_observations(policy.num_nodes, steps, batch, seed=seed + batch)
@@ -83,9 +88,14 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
             dl = float(np.abs(out["logits"] - logits.numpy()).max())
             dv = float(np.abs(out["value"] - value.numpy()).max())
             worst_logit, worst_value = max(worst_logit, dl), max(worst_value, dv)
-            if not np.array_equal(onnx_action, action.numpy()) or dl > atol or dv > atol:
+            same = onnx_action == action.numpy()
+            agree, total = agree + int(same.sum()), total + int(same.size)
+            tol_l = atol + rtol * float(np.abs(logits.numpy()).max())
+            tol_v = atol + rtol * float(np.abs(value.numpy()).max())
+            if (exact_actions and not same.all()) or dl > tol_l or dv > tol_v:
                 raise ParityError(f"{onnx_path}: batch {batch} step {t}: PyTorch actions {action.tolist()}, ONNX "
-                                  f"{onnx_action.tolist()}, max |logit diff| {dl:.3g}, |value diff| {dv:.3g} (atol {atol})")
+                                  f"{onnx_action.tolist()}, max |logit diff| {dl:.3g} (allowed {tol_l:.3g}), |value diff| {dv:.3g} "
+                                  f"(allowed {tol_v:.3g})")
             state = state.with_action(action)
             for s in state_entries:
                 if s["update"] == "output":
@@ -93,7 +103,8 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
                 else:  # one_hot_action
                     onnx_state[s["name"]] = np.eye(num_actions, dtype=np.float32)[onnx_action]
     return {"batch_sizes": list(batch_sizes), "steps": steps, "resets": {str(k): v for k, v in resets.items()},
-            "max_abs_logit_diff": worst_logit, "max_abs_value_diff": worst_value, "atol": atol}
+            "max_abs_logit_diff": worst_logit, "max_abs_value_diff": worst_value, "atol": atol, "rtol": rtol,
+            "actions_agree": agree, "actions_total": total}
 
 
 @torch.no_grad()

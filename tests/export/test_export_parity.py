@@ -104,3 +104,32 @@ def test_failed_verification_leaves_no_sidecar(tmp_path, checkpoints, monkeypatc
     with pytest.raises(ParityError):
         export(str(checkpoints["stream"]), str(tmp_path), resnet=False)
     assert not (tmp_path / "gmn_model.json").exists()  # the runtime refuses this folder
+
+
+def test_int8_lstm_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, checkpoints):
+    import onnx
+
+    from gmn_edge.model import EdgeModel
+
+    fp32 = export(str(checkpoints["stream"]), str(tmp_path / "fp32"), resnet=False, verify=False)
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path / "int8"), resnet=False, quantize="lstm")
+    entry = sidecar["models"]["policy"]
+    assert entry["quantization"]["mode"] == "lstm" and fp32["models"]["policy"]["quantization"] is None
+    ops = {n.op_type for n in onnx.load(str(tmp_path / "int8" / "policy.onnx")).graph.node}
+    assert "DynamicQuantizeLSTM" in ops and "LSTM" not in ops
+    assert entry["bytes"] < fp32["models"]["policy"]["bytes"]
+    v = sidecar["verification"]["policy"]
+    assert (v["atol"], v["rtol"]) == (1e-2, 5e-2) and v["max_abs_logit_diff"] > 1e-4  # really not the fp32 graph
+    assert v["actions_total"] == 3 * v["steps"] and v["actions_agree"] >= 0.9 * v["actions_total"]
+    # same IO contract as the float32 export: the runtime runs it unchanged
+    assert entry["inputs"] == fp32["models"]["policy"]["inputs"] and entry["outputs"] == fp32["models"]["policy"]["outputs"]
+    edge = EdgeModel(str(tmp_path / "int8"), perception=False)
+    obs = synthetic_observations(22, 1, 1)[0]
+    logits, value, _ = edge.policy.step(obs, edge.policy.initial_state(1))
+    assert logits.shape == (1, 6) and np.isfinite(logits).all()
+
+
+def test_unknown_quantize_mode_is_a_value_error(tmp_path, checkpoints):
+    with pytest.raises(ValueError, match="quantize='fp16'"):
+        export(str(checkpoints["stream"]), str(tmp_path), resnet=False, quantize="fp16")
+    assert not (tmp_path / "gmn_model.json").exists()
