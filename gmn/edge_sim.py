@@ -64,7 +64,7 @@ class SimSink:
 def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_type: int = 10,
              max_episodes: Optional[int] = None, episode_seed: int = 0, room_types: Optional[list[str]] = None,
              max_steps: Optional[int] = None, threads: int = 1, step_budget_ms: float = 1000.0,
-             out: Optional[str] = None) -> dict:
+             sample: bool = False, seed: int = 0, out: Optional[str] = None) -> dict:
     """Run the exported policy through the edge runtime's loop on the benchmark; print SR/SPL.
 
     Args:
@@ -78,6 +78,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
         max_steps: step limit override (default: the env's, 100 / 200 in living rooms).
         threads: onnxruntime intra-op threads.
         step_budget_ms: the loop's per-step budget (policy only here: no perception).
+        sample: draw actions from softmax(logits) (``gmn-edge run --sample``) instead of argmax.
+        seed: seed of the sampling; episode i uses ``(seed, i)``.
         out: write the results JSON here.
     Returns:
         ``summarize(episodes)`` plus ``episodes`` (final info of each, with its ``actions``).
@@ -112,7 +114,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
             sink = SimSink(env, source)
             config = LoopConfig(max_steps=int(info["max_steps"]), step_budget_s=step_budget_ms / 1e3)
             res = run_episode(edge.policy, source, sink, int(info["target"]), edge.actions, edge.done_action,
-                              MotionState(MotionConfig()), config)
+                              MotionState(MotionConfig()), config,
+                              rng=np.random.default_rng([seed, i]) if sample else None)
             final = dict(sink.info if sink.info is not None else info)
             final.update(episode_index=i, actions=res.actions, outcome=res.outcome,
                          mean_policy_ms=1e3 * float(np.mean(res.compute_s)) if res.compute_s else None)
@@ -124,10 +127,11 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     all_ = summary["overall"]["ALL"]
     l5 = summary["overall"]["L>=5"]
     fmt = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731
-    print(f"gmn edge-sim: {len(results)} episodes of {split} — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
+    print(f"gmn edge-sim: {len(results)} episodes of {split}, {'sampled' if sample else 'greedy'} actions — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
           f"(L>=5: n={l5['n']}, SR {fmt(l5['SR'])} % SPL {fmt(l5['SPL'])} %); "
           f"mean policy step {np.mean([r['mean_policy_ms'] for r in results if r['mean_policy_ms']]):.2f} ms")
     if out is not None:
-        atomic_write_text(out, json.dumps({"model": str(Path(model)), "data_dir": data_dir, "split": split, **summary},
+        atomic_write_text(out, json.dumps({"model": str(Path(model)), "data_dir": data_dir, "split": split,
+                                           "sample": sample, "seed": seed, **summary},
                                           indent=2, default=float))
     return summary

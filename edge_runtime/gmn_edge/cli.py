@@ -16,6 +16,8 @@ import json
 import sys
 from typing import Optional
 
+import numpy as np
+
 from gmn_edge.faults import EXIT_DONE, EXIT_REFUSED, EXIT_STEP_LIMIT, EdgeFault, ModelMismatch
 
 
@@ -40,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--motion", default=None, help="JSON file overriding the motion primitives (see docs)")
     run.add_argument("--no-detector", action="store_true", help="allow a model folder without detector.onnx")
     run.add_argument("--quiet", action="store_true", help="no per-step log on stderr")
+    run.add_argument("--sample", action="store_true",
+                     help="draw each action from softmax(logits) instead of argmax (how the field evaluates A3C agents)")
+    run.add_argument("--seed", type=int, default=None, help="seed of --sample (default: fresh entropy)")
     info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
     info.add_argument("--model", required=True)
     return p
@@ -97,7 +102,8 @@ def cmd_run(args) -> int:
     try:
         frames.open()
         result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions, model.done_action,
-                             motion, config, watchdog=watchdog, log=None if args.quiet else _err)
+                             motion, config, watchdog=watchdog, log=None if args.quiet else _err,
+                             rng=np.random.default_rng(args.seed) if args.sample else None)
     except EdgeFault as fault:
         _err(f"{fault.kind} fault: {fault}; robot stopped, exiting ({fault.exit_code})")
         return fault.exit_code

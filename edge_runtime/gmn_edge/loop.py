@@ -8,7 +8,7 @@ One episode (``run_episode``)::
         obs    ← source.perceive(frame); obs.target ← target index               # ModelFault
         logits, value, state ← policy.step(obs, state)                           # ModelFault
         perception + policy time > step_budget                                   → StepOverrun
-        a ← argmax logits (greedy); state.prev_action ← one_hot(a)
+        a ← argmax logits (greedy) or a ~ softmax(logits) (``rng`` given); state.prev_action ← one_hot(a)
         sink.send(command(a))                                                    # ActuatorFault
         a = Done → sink.stop("done"); return "done"
     sink.stop("step_limit"); return "step_limit"
@@ -111,10 +111,22 @@ class Watchdog:
                 os._exit(EXIT_HANG)
 
 
+def sample_action(logits: np.ndarray, rng: np.random.Generator) -> int:
+    """An index drawn from softmax(logits (A,)), computed in float64."""
+    z = np.asarray(logits, np.float64)
+    p = np.exp(z - z.max())
+    return int(rng.choice(len(p), p=p / p.sum()))
+
+
 def run_episode(policy, source, sink, target_index: int, actions: list[str], done_action: int,
                 motion: MotionState, config: LoopConfig, watchdog: Optional[Watchdog] = None,
-                log: Optional[Callable[[str], None]] = None, keep_logits: bool = False) -> EpisodeResult:
-    """Run one episode greedily; returns how it ended. Sends a stop on every exit path."""
+                log: Optional[Callable[[str], None]] = None, keep_logits: bool = False,
+                rng: Optional[np.random.Generator] = None) -> EpisodeResult:
+    """Run one episode; returns how it ended. Sends a stop on every exit path.
+
+    Actions are greedy (argmax) unless ``rng`` is given: then each is drawn from softmax(logits),
+    the way the field evaluates its A3C agents (``gmn test`` with ``greedy: false``) — a policy
+    trained briefly can be stuck when greedy (always turning) yet navigate when sampled."""
     state = policy.initial_state(1)
     target = np.array([target_index], np.int64)  # (1,)
     result = EpisodeResult(outcome="step_limit", steps=0)
@@ -141,7 +153,7 @@ def run_episode(policy, source, sink, target_index: int, actions: list[str], don
             if compute > config.step_budget_s:
                 raise StepOverrun(f"step {t}: perception + policy took {compute * 1e3:.1f} ms, over the "
                                   f"{config.step_budget_s * 1e3:.0f} ms budget")
-            a = int(np.argmax(logits[0]))
+            a = int(np.argmax(logits[0])) if rng is None else sample_action(logits[0], rng)
             state = policy.with_action(state, np.array([a]))
             name = actions[a]
             primitive, velocity = motion.primitive(name)

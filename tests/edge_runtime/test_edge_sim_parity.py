@@ -55,3 +55,12 @@ def test_edge_sim_actions_equal_pytorch_greedy(tmp_path, mode, policy_dirs, edge
     assert len(all_actions) > 1  # the comparison is not over a constant action
     overall = summary["overall"]["ALL"]
     assert overall["n"] == 4 and overall["SR"] is not None and 0 <= overall["SPL"] <= 100
+
+
+def test_edge_sim_sampled_actions_are_seeded(policy_dirs, scene_root):
+    kw = dict(model=str(policy_dirs["stream"]), data_dir=str(scene_root), split="test", episodes_per_room_type=2, max_steps=12)
+    greedy = [e["actions"] for e in edge_sim(**kw)["episodes"]]
+    first = [e["actions"] for e in edge_sim(**kw, sample=True, seed=5)["episodes"]]
+    again = [e["actions"] for e in edge_sim(**kw, sample=True, seed=5)["episodes"]]
+    other = [e["actions"] for e in edge_sim(**kw, sample=True, seed=6)["episodes"]]
+    assert first == again and first != other and first != greedy

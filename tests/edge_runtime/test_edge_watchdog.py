@@ -197,3 +197,36 @@ def test_actuator_failure_is_a_fault_and_the_stop_is_still_attempted(capsys):
     with pytest.raises(ActuatorFault, match="broken pipe"):
         episode(ScriptedPolicy([0]), ListSource(10), sink)
     assert "could not send stop" in capsys.readouterr().err  # said so, did not raise or hang
+
+
+class FixedLogitsPolicy:
+    """Always the same logits (to test action sampling)."""
+
+    def __init__(self, logits):
+        self.logits = np.asarray(logits, np.float32)[None]
+
+    def initial_state(self, batch=1):
+        return {}
+
+    def step(self, obs, state):
+        return self.logits, np.zeros(1, np.float32), state
+
+    def with_action(self, state, action):
+        return state
+
+
+def test_sampled_actions_follow_the_softmax_and_repeat_with_the_seed():
+    from gmn_edge.loop import sample_action
+
+    logits = [2.0, 1.0, 1.0, 0.0, 0.0, -30.0]  # Done practically never: the episode runs to its limit
+    p = np.exp(logits) / np.exp(logits).sum()
+    counts = np.bincount([sample_action(np.array(logits), np.random.default_rng([7, i])) for i in range(4000)], minlength=6)
+    assert np.abs(counts / 4000 - p).max() < 0.03 and counts[5] == 0
+
+    runs = [episode(FixedLogitsPolicy(logits), ListSource(60), RecordingSink(), max_steps=50).actions]
+    runs += [run_episode(FixedLogitsPolicy(logits), ListSource(60), RecordingSink(), 0, ACTIONS, 5,
+                         MotionState(MotionConfig()), LoopConfig(max_steps=50), rng=np.random.default_rng(s)).actions
+             for s in (3, 3, 4)]
+    greedy, a, b, c = runs
+    assert greedy == [0] * 50  # no rng: argmax
+    assert a == b and a != c and len(set(a)) > 2  # seeded, reproducible, really sampled
