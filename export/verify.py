@@ -62,6 +62,7 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
     config = policy.config
     steps = steps if steps is not None else config.memory_length + 8
     session = _session(onnx_path)
+    graph_inputs = {i.name for i in session.get_inputs()}  # the no-graph baseline reads only resnet
     num_actions = config.num_actions
     worst_logit, worst_value = 0.0, 0.0
     agree = total = 0
@@ -80,7 +81,7 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
                 rows = done.astype(bool)
                 onnx_state[s["name"]][rows] = s["initial"]
             logits, value, state = policy.step({k: torch.from_numpy(obs[k]) for k in OBS_KEYS}, state)
-            feed = {k: obs[k] for k in OBS_KEYS} | {s["input"]: onnx_state[s["name"]] for s in state_entries}
+            feed = {k: obs[k] for k in OBS_KEYS if k in graph_inputs} | {s["input"]: onnx_state[s["name"]] for s in state_entries}
             names = [o.name for o in session.get_outputs()]
             out = dict(zip(names, session.run(None, feed)))
             action = logits.argmax(-1)  # (B,) PyTorch's greedy choice drives both sides

@@ -110,15 +110,19 @@ class PolicyRunner:
         self.num_actions = len(sidecar["actions"])
         self.output_names = [o.name for o in session.get_outputs()]
         inputs = {i["name"]: i for i in sidecar["models"]["policy"]["inputs"]}
-        missing = [k for k in OBS_KEYS if k not in inputs]
+        # The no-graph baseline (model_config.graph = false) reads only the ResNet map: the exporter
+        # drops inputs a graph does not use. Every other policy reads all of OBS_KEYS.
+        needed = OBS_KEYS if sidecar["model_config"].get("graph", True) else ("resnet",)
+        missing = [k for k in needed if k not in inputs]
         if missing:
             raise ModelMismatch(f"policy: observation inputs {missing} missing from the ONNX graph")
+        self.obs_keys = [k for k in OBS_KEYS if k in inputs]
         for s in self.state_entries:
             if s["input"] not in inputs or list(inputs[s["input"]]["shape"]) != list(s["shape"]):
                 raise ModelMismatch(f"policy: state {s['name']!r} ({s['input']}, {s['shape']}) does not match the graph")
             if s["update"] == "output" and s["output"] not in self.output_names:
                 raise ModelMismatch(f"policy: state {s['name']!r} output {s['output']!r} is not produced by the graph")
-        self.num_nodes = int(inputs["det_features"]["shape"][1])
+        self.num_nodes = int(inputs["det_features"]["shape"][1]) if "det_features" in inputs else len(sidecar["vocabulary"]["categories"])
         if self.num_nodes != len(sidecar["vocabulary"]["categories"]):
             raise ModelMismatch(f"policy: the graph has {self.num_nodes} object nodes, the sidecar's vocabulary "
                                 f"{len(sidecar['vocabulary']['categories'])} categories")
@@ -138,7 +142,7 @@ class PolicyRunner:
 
     def step(self, obs: dict[str, np.ndarray], state: dict[str, np.ndarray]):
         """obs: (B, ...) arrays; returns logits (B, A), value (B,), next state (prev_action unchanged)."""
-        feed = {k: obs[k] for k in OBS_KEYS} | {s["input"]: state[s["name"]] for s in self.state_entries}
+        feed = {k: obs[k] for k in self.obs_keys} | {s["input"]: state[s["name"]] for s in self.state_entries}
         out = dict(zip(self.output_names, self.session.run(None, feed)))
         new = {s["name"]: (out[s["output"]] if s["update"] == "output" else state[s["name"]]) for s in self.state_entries}
         return out["logits"], out["value"], new

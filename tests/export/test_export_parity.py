@@ -133,3 +133,19 @@ def test_unknown_quantize_mode_is_a_value_error(tmp_path, checkpoints):
     with pytest.raises(ValueError, match="quantize='fp16'"):
         export(str(checkpoints["stream"]), str(tmp_path), resnet=False, quantize="fp16")
     assert not (tmp_path / "gmn_model.json").exists()
+
+
+def test_no_graph_baseline_exports_and_runs_in_the_edge_runtime(tmp_path):
+    """Table IV row 1 (V + action only): the exporter drops the detection inputs the graph never reads."""
+    from gmn_edge.model import EdgeModel
+    from gmn_export_helpers import save_checkpoint, tiny_config
+
+    ckpt = save_checkpoint(tmp_path / "baseline.ckpt", tiny_config(graph=False))
+    sidecar = export(str(ckpt), str(tmp_path / "out"), resnet=False)
+    assert sidecar["verification"]["policy"]["max_abs_logit_diff"] <= 1e-4
+    assert [i["name"] for i in sidecar["models"]["policy"]["inputs"]][0] == "resnet"
+    assert {s["name"] for s in sidecar["state"]} == {"lstm_h", "lstm_c", "prev_action"}
+    runner = EdgeModel(str(tmp_path / "out"), perception=False).policy
+    obs = synthetic_observations(22, 1, 1)[0]  # the runtime still hands every observation key
+    logits, _, state = runner.step(obs, runner.initial_state(1))
+    assert logits.shape == (1, 6) and set(state) == {"lstm_h", "lstm_c", "prev_action"}
