@@ -6,12 +6,13 @@ exporter writes ``.onnx.data`` unless ``external_data=False``), maps ``nn.LSTM``
 (h, c) to the ONNX LSTM op, and exports in seconds. Every model has a dynamic batch dim ``B``;
 that it really is dynamic is checked by running onnxruntime at batch 1 and 2.
 
-``quantize="lstm"`` (opt-in) stores the 2-layer LSTM's weights as int8: onnxruntime's
-``quantize_dynamic`` turns the ONNX ``LSTM`` into its ``DynamicQuantizeLSTM`` (per-channel int8
-weights, activations quantized per step), part of every onnxruntime CPU build. The LSTM reads
-38 MB of float32 weights per step — memory-bound, ~2.2 ms of the paper-size step on one core here
-— and 9.6 MB as int8. Not exact: the export then checks the int8 model against the float32
-PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many greedy actions agree.
+``quantize`` (opt-in) stores weights as int8 with onnxruntime's ``quantize_dynamic`` (per-channel
+int8 weights, activations quantized at run time; the ops are in every onnxruntime CPU build):
+``"lstm"`` turns the ONNX ``LSTM`` into ``DynamicQuantizeLSTM`` — it reads 38 MB of float32
+weights per step, memory-bound, ~2.2 ms of the paper-size step on one core here, 9.6 MB as int8 —
+and ``"all"`` also every ``MatMul`` / ``Gemm``. Not exact: the export then checks the int8 model
+against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many
+greedy actions agree.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ POLICY_FILE = "policy.onnx"
 RESNET_FILE = "resnet18.onnx"
 DETECTOR_FILE = "detector.onnx"
 OPSET = 17
-QUANTIZE = ("lstm",)
-"""What ``quantize`` accepts: ``"lstm"`` = int8 weights for the LSTM (DynamicQuantizeLSTM)."""
+QUANTIZE = {"lstm": ["LSTM"], "all": ["LSTM", "MatMul", "Gemm"]}
+"""What ``quantize`` accepts and the ONNX ops it turns int8: ``"lstm"`` — the LSTM only
+(DynamicQuantizeLSTM); ``"all"`` — also every matrix product of the encoder and heads
+(DynamicQuantizeMatMul / MatMulInteger: activations quantized per tensor at run time)."""
 QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 5e-2
 """Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
 per step, for logits and values (measured: see docs/export.md)."""
@@ -137,12 +140,13 @@ def quantize_policy(path: Path, quantize: str) -> dict:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
     os.close(fd)
     try:
-        quantize_dynamic(str(path), tmp, op_types_to_quantize=["LSTM"], weight_type=QuantType.QInt8, per_channel=True)
+        quantize_dynamic(str(path), tmp, op_types_to_quantize=QUANTIZE[quantize], weight_type=QuantType.QInt8,
+                         per_channel=True)
         publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": ["LSTM -> DynamicQuantizeLSTM"],
+    return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": QUANTIZE[quantize],
             "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
 
 
@@ -183,7 +187,7 @@ def _image_preprocessing(size: tuple[int, int]) -> dict:
 def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str = "coco",
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: int = 0, verify: bool = True,
-           verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm"]] = None) -> dict:
+           verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -200,8 +204,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         resnet_seed: seed of that random backbone (the data's ``backbone_seed``).
         verify: run the onnxruntime-vs-PyTorch checks (policy always at batch 1 and 2).
         verify_steps: steps per verification episode (default memory_length + 8).
-        quantize: None (float32, exact) or 'lstm' (int8 LSTM weights; ~2 ms less per step at the
-            paper's size on one core; checked against float32 within ``QUANTIZED_ATOL``).
+        quantize: None (float32, exact), 'lstm' (int8 LSTM weights) or 'all' (int8 LSTM and matrix
+            products); checked against float32 within ``QUANTIZED_ATOL`` + ``QUANTIZED_RTOL``.
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
@@ -231,7 +235,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
                           atol=QUANTIZED_ATOL if quantize else 1e-4, rtol=QUANTIZED_RTOL if quantize else 0.0,
                           exact_actions=quantize is None)
         verification["policy"] = v
-        print(f"gmn export: policy {'(int8 LSTM) ' if quantize else ''}parity OK at batch {v['batch_sizes']} over "
+        print(f"gmn export: policy {f'(int8 {quantize}) ' if quantize else ''}parity OK at batch {v['batch_sizes']} over "
               f"{v['steps']} steps with resets (max |logit diff| {v['max_abs_logit_diff']:.2e}, greedy actions "
               f"agree {v['actions_agree']}/{v['actions_total']})")
     preprocessing = {}

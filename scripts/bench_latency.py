@@ -10,8 +10,8 @@ L_s = L_t = 2, the 22-category ai2thor vocabulary) with random weights, exported
 ``gmn.models.info.steady_state``). Perception is ResNet-18 at 224² plus a randomly initialised
 DETR-ResNet-50 (6 + 6 layers, 100 queries, 91 COCO classes — the architecture of facebook/detr-
 resnet-50, no download) at ``--detector-size``. "perception + policy" is the runtime's own path,
-``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame. "int8 LSTM" rows
-time the same checkpoint exported with ``--quantize lstm`` (skip with ``--no-int8``).
+``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame. "--quantize"
+rows time the same checkpoint exported with ``gmn export --quantize lstm`` / ``all`` (int8 weights).
 
 Timing: ``--rounds`` rounds of ``--repeats`` calls after a warm-up; each round's median, then the
 median over rounds (the spread over rounds is printed too). onnxruntime threads are set by
@@ -91,7 +91,8 @@ def main() -> None:
     p.add_argument("--detector-size", type=int, default=480, help="square DETR input side")
     p.add_argument("--no-detector", action="store_true", help="ResNet-18 only as perception")
     p.add_argument("--no-torch-perception", action="store_true", help="skip PyTorch eager perception rows")
-    p.add_argument("--no-int8", action="store_true", help="skip the int8-LSTM export rows (gmn export --quantize lstm)")
+    p.add_argument("--int8", nargs="*", default=["lstm", "all"], choices=["lstm", "all"],
+                   help="also time these `gmn export --quantize` variants of the policy (none: --int8 with no value)")
     p.add_argument("--keep", default=None, help="export into this folder (and keep it) instead of a temp dir")
     p.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = p.parse_args()
@@ -122,11 +123,11 @@ def main() -> None:
                detector_size=(args.detector_size, args.detector_size), resnet=with_perception, verify=False)
         for f in sorted(out.glob("*.onnx")):
             sizes[f"{mode}/{f.name}"] = f.stat().st_size
-        out_int8 = None
-        if not args.no_int8:
-            out_int8 = work / f"{mode}_int8"
-            export(str(ckpt), str(out_int8), resnet=False, verify=False, quantize="lstm")
-            sizes[f"{mode}_int8/policy.onnx"] = (out_int8 / "policy.onnx").stat().st_size
+        int8_dirs = {}
+        for q in args.int8:
+            int8_dirs[q] = work / f"{mode}_int8_{q}"
+            export(str(ckpt), str(int8_dirs[q]), resnet=False, verify=False, quantize=q)
+            sizes[f"{mode}_int8_{q}/policy.onnx"] = (int8_dirs[q] / "policy.onnx").stat().st_size
         policy, _ = load_policy_from_checkpoint(ckpt)
         obs, state = steady_state(policy, 1)
         np_obs = {k: v.numpy() for k, v in obs.items()}
@@ -139,10 +140,10 @@ def main() -> None:
             np_state = {name: t.numpy() for name, t in state.to_dict().items()}
             ms = timed(lambda: edge.policy.step(np_obs, np_state), args.warmup, args.repeats, args.rounds)
             rows.append(("policy step", mode, "onnxruntime", threads, *ms))
-            if out_int8 is not None:
-                edge8 = EdgeModel(out_int8, threads=threads, perception=False)
+            for q, q_dir in int8_dirs.items():
+                edge8 = EdgeModel(q_dir, threads=threads, perception=False)
                 ms = timed(lambda: edge8.policy.step(np_obs, np_state), args.warmup, args.repeats, args.rounds)
-                rows.append(("policy step", mode, "onnxruntime, int8 LSTM", threads, *ms))
+                rows.append(("policy step", mode, f"onnxruntime, --quantize {q}", threads, *ms))
             if with_perception:
                 edge = EdgeModel(out, threads=threads, require_detector=detr_dir is not None)
                 pr = args.perception_repeats

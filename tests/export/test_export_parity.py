@@ -106,17 +106,19 @@ def test_failed_verification_leaves_no_sidecar(tmp_path, checkpoints, monkeypatc
     assert not (tmp_path / "gmn_model.json").exists()  # the runtime refuses this folder
 
 
-def test_int8_lstm_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, checkpoints):
+@pytest.mark.parametrize("mode", ["lstm", "all"])
+def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, checkpoints, mode):
     import onnx
 
     from gmn_edge.model import EdgeModel
 
     fp32 = export(str(checkpoints["stream"]), str(tmp_path / "fp32"), resnet=False, verify=False)
-    sidecar = export(str(checkpoints["stream"]), str(tmp_path / "int8"), resnet=False, quantize="lstm")
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path / "int8"), resnet=False, quantize=mode)
     entry = sidecar["models"]["policy"]
-    assert entry["quantization"]["mode"] == "lstm" and fp32["models"]["policy"]["quantization"] is None
+    assert entry["quantization"]["mode"] == mode and fp32["models"]["policy"]["quantization"] is None
     ops = {n.op_type for n in onnx.load(str(tmp_path / "int8" / "policy.onnx")).graph.node}
     assert "DynamicQuantizeLSTM" in ops and "LSTM" not in ops
+    assert bool(ops & {"DynamicQuantizeMatMul", "MatMulInteger"}) == (mode == "all")
     assert entry["bytes"] < fp32["models"]["policy"]["bytes"]
     v = sidecar["verification"]["policy"]
     assert (v["atol"], v["rtol"]) == (1e-2, 5e-2) and v["max_abs_logit_diff"] > 1e-4  # really not the fp32 graph
