@@ -38,7 +38,7 @@ class TargetAttention(nn.Module):
         self.out_proj = nn.Linear(d_model, d_model)
 
     def forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
-        """target_text (B, k) = e_{i*}; memory (B, T, N, d); valid (B, T) -> H (B, N, d).
+        """target_text (B, k) = e_{i*}; memory (B, N, T, d) track-major; valid (B, T) -> H (B, N, d).
 
         Computed without projecting the memory (*why*: the keys/values of all T·N slots would
         cost 2·T·N·d² multiply-adds every step, the bulk of the attention). With one query per
@@ -49,7 +49,7 @@ class TargetAttention(nn.Module):
         (T·N·d·h) products. Parameters and results are those of the usual q/k/v attention
         (``reference_forward``; tested).
         """
-        b, t, n, d = memory.shape
+        b, n, t, d = memory.shape
         h, dh = self.heads, d // self.heads
         # Per-head products as (h, rows, ·) @ (h, ·, ·) batches: a matmul that broadcasts the
         # weights over (B, N) would materialise one weight copy per row in PyTorch.
@@ -57,7 +57,7 @@ class TargetAttention(nn.Module):
         w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
         q_k = (q.transpose(0, 1) @ w_k).transpose(0, 1)  # W_k,hᵀ q_h: (B, h, d)
         q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (B, h)
-        tracks = memory.transpose(1, 2)  # (B, N, T, d)
+        tracks = memory  # (B, N, T, d)
         scores = (tracks @ q_k.transpose(1, 2).unsqueeze(1)).transpose(2, 3)  # (B, N, h, T)
         scores = (scores + q_b.view(b, 1, h, 1)) / dh**0.5
         weights = masked_softmax(scores, (valid > 0).view(b, 1, 1, t))  # (B, N, h, T)
@@ -70,10 +70,10 @@ class TargetAttention(nn.Module):
 
     def reference_forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
         """``forward`` written the usual way (project every memory slot to keys/values); for tests."""
-        b, t, n, d = memory.shape
+        b, n, t, d = memory.shape
         h, dh = self.heads, d // self.heads
         q = self.q_proj(self.text_proj(target_text)).view(b, 1, h, 1, dh)  # (B, 1, h, 1, dh)
-        tracks = memory.transpose(1, 2)  # (B, N, T, d)
+        tracks = memory  # (B, N, T, d)
         k = self.k_proj(tracks).view(b, n, t, h, dh).transpose(2, 3)  # (B, N, h, T, dh)
         v = self.v_proj(tracks).view(b, n, t, h, dh).transpose(2, 3)
         scores = (q * k).sum(-1) / dh**0.5  # (B, N, h, T)

@@ -135,7 +135,7 @@ class GraphMambaNavPolicy(nn.Module):
         attended = None
         if self.config.graph:
             x_t = self.spatial(self.text_embeddings, obs["det_features"], obs["det_boxes"], obs["det_scores"], target)
-            read, memory, valid, conv, ssm = self.temporal(x_t, memory, valid, conv, ssm)  # read (B, T, N, d)
+            read, memory, valid, conv, ssm = self.temporal(x_t, memory, valid, conv, ssm)  # read (B, N, T, d)
             attended = self.attention(self.text_embeddings.index_select(0, target), read, valid)  # H (B, N, d)
         z = self.fusion(obs["resnet"], state.prev_action, attended)  # (B, 3136)
         h0 = state.lstm_h.transpose(0, 1).contiguous()  # (layers, B, H)

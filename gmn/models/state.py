@@ -9,7 +9,7 @@ field           shape                               meaning
 ==============  ==================================  ===========================================
 lstm_h          (B, lstm_layers, H)                 LSTM hidden state (nn.LSTM's (layers, B, H)
 lstm_c          (B, lstm_layers, H)                 transposed inside ``step``)
-memory          (B, T, N, d)                        FIFO memory M, oldest slot first
+memory          (B, N, T, d)                        FIFO memory M, track-major, oldest slot first
 memory_valid    (B, T) float                        1 = filled slot
 scan_conv       (B, L_t, N, d_conv - 1, d_inner)    ``stream``: per-track Mamba conv states
 scan_ssm        (B, L_t, N, d_state, d_inner)       ``stream``: per-track Mamba SSM states
@@ -17,7 +17,7 @@ prev_action     (B, num_actions) float              one-hot of the previous acti
 ==============  ==================================  ===========================================
 
 A field a configuration does not use keeps its place in the tuple with a size-0 dimension
-(``memory`` without the graph: T = 0; ``scan_*`` outside ``stream``: L_t = 0) and is *omitted*
+(``memory`` without the graph: N × T = 22 × 0; ``scan_*`` outside ``stream``: L_t = 0) and is *omitted*
 from ``state_spec``, which lists only the tensors that really flow; exporters and the edge
 runtime read ``state_spec`` and rebuild the full tuple with ``PolicyState.from_dict``.
 """
@@ -64,7 +64,7 @@ def field_shapes(config: ModelConfig, batch_size: int, num_nodes: Optional[int] 
     return {
         "lstm_h": (batch_size, c.lstm_layers, c.lstm_hidden),
         "lstm_c": (batch_size, c.lstm_layers, c.lstm_hidden),
-        "memory": (batch_size, memory_slots, num_nodes, c.d_model),
+        "memory": (batch_size, num_nodes, memory_slots, c.d_model),
         "memory_valid": (batch_size, memory_slots),
         "scan_conv": (batch_size, scan_layers, num_nodes, c.d_conv - 1, d_inner),
         "scan_ssm": (batch_size, scan_layers, num_nodes, c.d_state, d_inner),

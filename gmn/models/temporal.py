@@ -1,7 +1,8 @@
 """Object-track temporal scan over a FIFO memory (paper §IV-B, Alg. 1 lines 15-20).
 
-The memory M (B, T, N, d) holds the last T spatial embeddings in chronological order (oldest
-slot 0, newest slot T-1); ``valid`` (B, T) marks filled slots. Each step pushes X_t at the end
+The memory M (B, N, T, d) holds the last T spatial embeddings in chronological order (oldest
+slot 0, newest slot T-1), stored track-major: M[:, i] is object i's track, the sequence its scan and
+the target attention read, with no transpose; ``valid`` (B, T) marks filled slots. Each step pushes X_t at the end
 (``PushBack``), so at an episode start the unfilled slots are the *leading* ones. Per object i the
 track M[:, :, i] is one sequence; ``MambaTime`` scans every track causally (B·N sequences).
 
@@ -36,8 +37,8 @@ from gmn.models.sequence import make_sequence_model
 
 
 def push(memory: Tensor, valid: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
-    """FIFO push: drop slot 0, append x (B, N, d) as slot T-1. memory (B, T, N, d), valid (B, T)."""
-    memory = torch.cat([memory[:, 1:], x.unsqueeze(1)], dim=1)
+    """FIFO push: drop slot 0, append x (B, N, d) as slot T-1. memory (B, N, T, d), valid (B, T)."""
+    memory = torch.cat([memory[:, :, 1:], x.unsqueeze(2)], dim=2)
     valid = torch.cat([valid[:, 1:], torch.ones_like(valid[:, :1])], dim=1)
     return memory, valid
 
@@ -61,9 +62,9 @@ class TemporalScan(nn.Module):
             self.norm_out = nn.LayerNorm(d)
 
     def scan(self, memory: Tensor, valid: Tensor) -> Tensor:
-        """Scan every track of memory (B, T, N, d) with valid (B, T); returns (B, T, N, d)."""
-        b, t, n, d = memory.shape
-        u = memory.permute(0, 2, 1, 3).reshape(b * n, t, d)  # U = Permute(M): (B·N, T, d)
+        """Scan every track of memory (B, N, T, d) with valid (B, T); returns (B, N, T, d)."""
+        b, n, t, d = memory.shape
+        u = memory.reshape(b * n, t, d)  # U = Permute(M): the B·N tracks, (B·N, T, d)
         v = valid.unsqueeze(1).expand(b, n, t).reshape(b * n, t)  # (B·N, T)
         if self.config.temporal_order == "reversed":
             u, v = u.flip(1), v.flip(1)
@@ -73,7 +74,7 @@ class TemporalScan(nn.Module):
         u = self.norm_out(u) * vf  # unfilled slots stay exactly zero
         if self.config.temporal_order == "reversed":
             u = u.flip(1)
-        return u.reshape(b, n, t, d).permute(0, 2, 1, 3)  # Permute⁻¹: (B, T, N, d)
+        return u.reshape(b, n, t, d)  # Permute⁻¹: (B, N, T, d)
 
     def scan_step(self, x: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """One stream step. x (B, N, d); conv (B, L_t, N, d_conv-1, d_inner); ssm (B, L_t, N, d_state, d_inner).
@@ -89,7 +90,7 @@ class TemporalScan(nn.Module):
         return self.norm_out(u), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
 
     def forward(self, x: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
-        """x (B, N, d) = X_t. Returns (attended (B, T, N, d), memory, valid, conv, ssm) — the new state."""
+        """x (B, N, d) = X_t. Returns (attended (B, N, T, d), memory, valid, conv, ssm) — the new state."""
         mode = self.config.memory_mode
         if not self.config.temporal_scan:
             memory, valid = push(memory, valid, x)

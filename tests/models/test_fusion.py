@@ -13,7 +13,7 @@ def test_attention_equals_key_value_reference(d, heads, t):
     for p in att.parameters():  # non-zero biases everywhere, so the bias terms are exercised
         torch.nn.init.normal_(p, std=0.3)
     b, n = 3, 4
-    memory = torch.randn(b, t, n, d)
+    memory = torch.randn(b, n, t, d)  # track-major
     valid = torch.ones(b, t)
     valid[1, : t // 2] = 0  # leading unfilled slots
     valid[2] = 0  # nothing filled yet: every weight 0, H = out_proj.bias
@@ -26,10 +26,10 @@ def test_attention_equals_key_value_reference(d, heads, t):
 def test_attention_ignores_unfilled_slots():
     torch.manual_seed(0)
     att = TargetAttention(16, 8, 2)
-    memory = torch.randn(2, 4, 3, 16)
+    memory = torch.randn(2, 3, 4, 16)  # (B, N, T, d)
     valid = torch.tensor([[0.0, 0.0, 1.0, 1.0], [0.0, 1.0, 1.0, 1.0]])
     garbage = memory.clone()
-    garbage[0, :2] = 1e3
-    garbage[1, 0] = -1e3
+    garbage[0, :, :2] = 1e3
+    garbage[1, :, 0] = -1e3
     text = torch.randn(2, 8)
     torch.testing.assert_close(att(text, garbage, valid), att(text, memory, valid), atol=1e-6, rtol=0)

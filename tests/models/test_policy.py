@@ -112,7 +112,7 @@ def test_write_back_stores_scanned_memory_window_stores_raw(embeddings):
         lb, _, sb = write_back.step(obs, write_back.initial_state(2))
         x_t = window.spatial(window.text_embeddings, obs["det_features"], obs["det_boxes"], obs["det_scores"], obs["target"])
     torch.testing.assert_close(lw, lb)  # one filled slot: both attend to the same scan
-    torch.testing.assert_close(sw.memory[:, -1], x_t)  # raw X_t
+    torch.testing.assert_close(sw.memory[:, :, -1], x_t)  # raw X_t
     torch.testing.assert_close(sb.memory, window.temporal.scan(sw.memory, sw.memory_valid))
     assert torch.equal(sw.memory_valid, torch.tensor([[0.0, 0, 0, 0, 1]] * 2))
 
@@ -127,7 +127,7 @@ def test_fifo_fills_then_slides(embeddings):
             xs.append(policy.spatial(policy.text_embeddings, o["det_features"], o["det_boxes"], o["det_scores"], o["target"]))
             _, _, state = policy.step(o, state)
             assert state.memory_valid.sum() == min(t + 1, 5)
-    torch.testing.assert_close(state.memory[0], torch.cat(xs[-5:]))  # chronological, oldest first
+    torch.testing.assert_close(state.memory[0].transpose(0, 1), torch.cat(xs[-5:]))  # chronological, oldest first
 
 
 @pytest.mark.parametrize("variant", ["window", "stream", "transformer", "baseline", "random_fixed_edges"])
@@ -240,8 +240,8 @@ def test_bad_input_raises_value_error_naming_it(embeddings):
         policy.forward_sequence(obs, torch.full((3, 2), 6), dones, s0)
     with pytest.raises(ValueError, match="dones"):
         policy.forward_sequence(obs, actions, dones[:, :1], s0)
-    with pytest.raises(ValueError, match=r"state.memory: expected shape \(2, 5, 6, 32\)"):
-        policy.forward_sequence(obs, actions, dones, s0._replace(memory=torch.zeros(2, 4, N, 32)))
+    with pytest.raises(ValueError, match=r"state.memory: expected shape \(2, 6, 5, 32\)"):
+        policy.forward_sequence(obs, actions, dones, s0._replace(memory=torch.zeros(2, N, 4, 32)))
     with pytest.raises(ValueError, match="det_scores"):
         policy.act(_bad(make_obs((2,)), "det_scores", torch.zeros(2, N + 1)), s0)
     e, a = embeddings
