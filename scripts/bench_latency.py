@@ -14,7 +14,8 @@ resnet-50, no download) at ``--detector-size``. "perception + policy" is the run
 rows time the same checkpoint exported with ``gmn export --quantize lstm`` / ``all`` (int8 weights).
 
 Timing: ``--rounds`` rounds of ``--repeats`` calls after a warm-up; each round's median, then the
-median over rounds (the spread over rounds is printed too). onnxruntime threads are set by
+median over rounds (the spread over rounds is printed too). The policy-step variants (PyTorch, the
+float32 and int8 exports) take their rounds in turn, so load changes hit them alike. onnxruntime threads are set by
 ``SessionOptions.intra_op_num_threads`` (it ignores OMP_NUM_THREADS), torch's by
 ``torch.set_num_threads``. The machine's load average is printed before and after: the numbers
 are only as good as the machine was quiet.
@@ -53,6 +54,25 @@ def timed(fn, warmup: int, repeats: int, rounds: int) -> tuple[float, float, flo
             times.append(time.perf_counter() - t0)
         medians.append(1e3 * statistics.median(times))
     return statistics.median(medians), min(medians), max(medians)
+
+
+def timed_interleaved(fns: dict, warmup: int, repeats: int, rounds: int) -> dict:
+    """``timed`` for several functions with their rounds interleaved (round r of every function,
+    then round r + 1, ...), so a change of machine load hits them alike. Within a round one function
+    runs ``repeats`` times in a row (its weights as warm in cache as on a robot running one model)."""
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    medians = {k: [] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                fn()
+                times.append(time.perf_counter() - t0)
+            medians[k].append(1e3 * statistics.median(times))
+    return {k: (statistics.median(m), min(m), max(m)) for k, m in medians.items()}
 
 
 def save_checkpoint(path: Path, config) -> None:
@@ -133,17 +153,19 @@ def main() -> None:
         np_obs = {k: v.numpy() for k, v in obs.items()}
         for threads in args.threads:
             torch.set_num_threads(threads)
-            with torch.no_grad():
-                ms = timed(lambda: policy.step(obs, state), args.warmup, args.repeats, args.rounds)
-            rows.append(("policy step", mode, "PyTorch eager", threads, *ms))
-            edge = EdgeModel(out, threads=threads, perception=False)
             np_state = {name: t.numpy() for name, t in state.to_dict().items()}
-            ms = timed(lambda: edge.policy.step(np_obs, np_state), args.warmup, args.repeats, args.rounds)
-            rows.append(("policy step", mode, "onnxruntime", threads, *ms))
+
+            def eager():
+                with torch.no_grad():
+                    policy.step(obs, state)
+
+            steps = {"PyTorch eager": eager,
+                     "onnxruntime": EdgeModel(out, threads=threads, perception=False).policy}
             for q, q_dir in int8_dirs.items():
-                edge8 = EdgeModel(q_dir, threads=threads, perception=False)
-                ms = timed(lambda: edge8.policy.step(np_obs, np_state), args.warmup, args.repeats, args.rounds)
-                rows.append(("policy step", mode, f"onnxruntime, --quantize {q}", threads, *ms))
+                steps[f"onnxruntime, --quantize {q}"] = EdgeModel(q_dir, threads=threads, perception=False).policy
+            fns = {k: (v if k == "PyTorch eager" else (lambda r=v: r.step(np_obs, np_state))) for k, v in steps.items()}
+            for backend, ms in timed_interleaved(fns, args.warmup, args.repeats, args.rounds).items():
+                rows.append(("policy step", mode, backend, threads, *ms))
             if with_perception:
                 edge = EdgeModel(out, threads=threads, require_detector=detr_dir is not None)
                 pr = args.perception_repeats

@@ -68,6 +68,7 @@ def cmd_info(args) -> int:
     summary = {"model_dir": str(model.model_dir), "schema_version": sc["schema_version"],
                "vocabulary": sc["vocabulary"]["name"], "categories": len(model.categories),
                "memory_mode": sc["model_config"].get("memory_mode"),
+               "quantization": sc["models"]["policy"].get("quantization"),
                "files": {k: {"file": v["file"], "MB": round(v["bytes"] / 1e6, 2)} for k, v in sc["models"].items()},
                "state": {s["name"]: s["shape"] for s in sc["state"]}, "verification": sc.get("verification", {})}
     print(json.dumps(summary, indent=2))

@@ -72,3 +72,4 @@ def test_info_with_torch_blocked(model_dir):
     assert proc.returncode == 0, proc.stderr
     info = json.loads(proc.stdout)
     assert info["categories"] == 22 and info["memory_mode"] == "stream" and "scan_ssm" in info["state"]
+    assert info["quantization"] is None  # a float32 export
