@@ -24,6 +24,7 @@ edges"), and an order that drifts as edges learn would silently change the scan.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from gmn.models.config import ModelConfig
@@ -113,12 +114,15 @@ class SpatialGraph(nn.Module):
 
     def forward(self, text: Tensor, features: Tensor, boxes: Tensor, scores: Tensor, target: Tensor) -> Tensor:
         """text (N, k); features (B, N, 256); boxes (B, N, 4); scores (B, N); target (B,) -> X_t (B, N, d)."""
-        b, n, _ = features.shape
+        n = features.shape[1]
         mask = (features.abs().sum(-1) > 0).to(features.dtype)  # m_i = ||F_t[i]||_1 > 0, (B, N)
         is_target = (torch.arange(n, device=target.device).unsqueeze(0) == target.unsqueeze(1)).to(features.dtype)
-        z = torch.cat([text.unsqueeze(0).expand(b, -1, -1), features, boxes, scores.unsqueeze(-1),
-                       is_target.unsqueeze(-1)], dim=-1)  # (B, N, k + 262)
-        x = self.node_proj(z)  # (B, N, d)
+        # W_node · concat(E, F, B, s, 1) split by columns: the E part is the same every step (a
+        # constant of the exported graph), so only the 262 observed columns are multiplied per step.
+        k = text.shape[-1]
+        w = self.node_proj.weight  # (d, k + 262)
+        z = torch.cat([features, boxes, scores.unsqueeze(-1), is_target.unsqueeze(-1)], dim=-1)  # (B, N, 262)
+        x = F.linear(z, w[:, k:], self.node_proj.bias) + F.linear(text, w[:, :k])  # (B, N, d)
         edge_attr = self.edge_mlp(self.edge_affinity().unsqueeze(-1))  # (N, N, EDGE_DIM)
         rank = self.node_rank(target, mask)  # ρ⁻¹, (B, N)
         order = rank_to_order(rank)  # ρ
