@@ -45,7 +45,7 @@ def softplus(x: Tensor) -> Tensor:
     """``F.softplus`` (β = 1). While tracing (the ONNX export) it is written as
     ReLU(x) + log(1 + exp(-|x|)), the same function to float rounding (|difference| < 1e-7):
     onnxruntime's ``Softplus`` kernel is scalar — 170 µs for the (22, 512) Δ of one block on one
-    core, 43 µs for these five vectorised ops (``scripts/bench_latency.py`` profile)."""
+    core, 43 µs for these five vectorised ops (measured alone in onnxruntime)."""
     if torch.jit.is_tracing():
         return F.relu(x) + torch.log(1.0 + torch.exp(-x.abs()))
     return F.softplus(x)
