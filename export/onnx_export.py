@@ -132,11 +132,10 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], d
 
 
 def quantize_policy(path: Path, quantize: str) -> dict:
-    """Rewrite ``path`` (policy.onnx) with int8 LSTM weights, atomically; returns the sidecar record."""
+    """Rewrite ``path`` (policy.onnx) with int8 weights for the ops ``QUANTIZE[quantize]``,
+    atomically; returns the sidecar record. (``export`` checks ``quantize`` before any work.)"""
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
-    if quantize not in QUANTIZE:
-        raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
     os.close(fd)
     try:

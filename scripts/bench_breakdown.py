@@ -13,13 +13,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
-
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -40,7 +36,7 @@ def main() -> None:
     p.add_argument("--calls", type=int, default=200, help="timed calls per model")
     args = p.parse_args()
 
-    from bench_latency import save_checkpoint
+    from bench_latency import save_checkpoint, timed_interleaved
     from export.onnx_export import export
     from gmn.models.config import ModelConfig
     from gmn.models.info import steady_state
@@ -49,7 +45,7 @@ def main() -> None:
 
     load_before = os.getloadavg()
     work = Path(tempfile.mkdtemp(prefix="gmn_breakdown_"))
-    runs = []  # (variant, kind, step fn)
+    fns = {}  # (variant, kind) -> step fn
     for i, (name, delta) in enumerate(VARIANTS):
         ckpt = work / f"v{i}.ckpt"
         save_checkpoint(ckpt, ModelConfig(memory_mode="stream", **delta))
@@ -61,17 +57,9 @@ def main() -> None:
             out = work / f"v{i}_{kind.replace(' ', '_')}"
             export(str(ckpt), str(out), resnet=False, verify=False, quantize=quantize)
             runner = EdgeModel(out, threads=1, perception=False).policy
-            runs.append((name, kind, lambda r=runner, o=np_obs, s=np_state: r.step(o, s)))
-    times = [[] for _ in runs]
-    for _ in range(10):
-        for _, _, fn in runs:
-            fn()
-    for _ in range(args.calls):
-        for k, (_, _, fn) in enumerate(runs):
-            t0 = time.perf_counter()
-            fn()
-            times[k].append(time.perf_counter() - t0)
-    med = {(n, kind): 1e3 * statistics.median(t) for (n, kind, _), t in zip(runs, times)}
+            fns[(name, kind)] = lambda r=runner, o=np_obs, s=np_state: r.step(o, s)
+    # one call per model per round: every call finds its weights cold, but the ratios come from one run
+    med = {k: t[0] for k, t in timed_interleaved(fns, 10, 1, args.calls).items()}
     load_after = os.getloadavg()
 
     print(f"\n# paper size, stream, onnxruntime {__import__('onnxruntime').__version__}, 1 thread, "

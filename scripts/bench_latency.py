@@ -43,23 +43,14 @@ sys.path.insert(0, str(ROOT))
 
 def timed(fn, warmup: int, repeats: int, rounds: int) -> tuple[float, float, float]:
     """(median over rounds of the per-round median, min, max) in milliseconds."""
-    for _ in range(warmup):
-        fn()
-    medians = []
-    for _ in range(rounds):
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        medians.append(1e3 * statistics.median(times))
-    return statistics.median(medians), min(medians), max(medians)
+    return timed_interleaved({0: fn}, warmup, repeats, rounds)[0]
 
 
 def timed_interleaved(fns: dict, warmup: int, repeats: int, rounds: int) -> dict:
     """``timed`` for several functions with their rounds interleaved (round r of every function,
     then round r + 1, ...), so a change of machine load hits them alike. Within a round one function
-    runs ``repeats`` times in a row (its weights as warm in cache as on a robot running one model)."""
+    runs ``repeats`` times in a row (its weights as warm in cache as on a robot running one model).
+    Returns {key: (median, min, max)} in milliseconds."""
     for fn in fns.values():
         for _ in range(warmup):
             fn()
@@ -159,11 +150,12 @@ def main() -> None:
                 with torch.no_grad():
                     policy.step(obs, state)
 
-            steps = {"PyTorch eager": eager,
-                     "onnxruntime": EdgeModel(out, threads=threads, perception=False).policy}
-            for q, q_dir in int8_dirs.items():
-                steps[f"onnxruntime, --quantize {q}"] = EdgeModel(q_dir, threads=threads, perception=False).policy
-            fns = {k: (v if k == "PyTorch eager" else (lambda r=v: r.step(np_obs, np_state))) for k, v in steps.items()}
+            def onnx_step(model_dir):
+                runner = EdgeModel(model_dir, threads=threads, perception=False).policy
+                return lambda: runner.step(np_obs, np_state)
+
+            fns = {"PyTorch eager": eager, "onnxruntime": onnx_step(out)}
+            fns.update({f"onnxruntime, --quantize {q}": onnx_step(q_dir) for q, q_dir in int8_dirs.items()})
             for backend, ms in timed_interleaved(fns, args.warmup, args.repeats, args.rounds).items():
                 rows.append(("policy step", mode, backend, threads, *ms))
             if with_perception:

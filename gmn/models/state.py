@@ -17,7 +17,7 @@ prev_action     (B, num_actions) float              one-hot of the previous acti
 ==============  ==================================  ===========================================
 
 A field a configuration does not use keeps its place in the tuple with a size-0 dimension
-(``memory`` without the graph: N × T = 22 × 0; ``scan_*`` outside ``stream``: L_t = 0) and is *omitted*
+(``memory`` without the graph: T = 0; ``scan_*`` outside ``stream``: L_t = 0) and is *omitted*
 from ``state_spec``, which lists only the tensors that really flow; exporters and the edge
 runtime read ``state_spec`` and rebuild the full tuple with ``PolicyState.from_dict``.
 """

@@ -4,7 +4,7 @@ The memory M (B, N, T, d) holds the last T spatial embeddings in chronological o
 slot 0, newest slot T-1), stored track-major: M[:, i] is object i's track, the sequence its scan and
 the target attention read, with no transpose; ``valid`` (B, T) marks filled slots. Each step pushes X_t at the end
 (``PushBack``), so at an episode start the unfilled slots are the *leading* ones. Per object i the
-track M[:, :, i] is one sequence; ``MambaTime`` scans every track causally (B·N sequences).
+track M[:, i] is one sequence; ``MambaTime`` scans every track causally (B·N sequences).
 
 Temporal layer (*decision*, paper: ``U ← MambaTime_ℓ(U)``): the mamba_ssm ``Block`` pre-norm
 residual ``U ← U + MambaTime_ℓ(LN(U))``, and a final LayerNorm after the L_t layers so that
