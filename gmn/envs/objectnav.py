@@ -214,6 +214,7 @@ class ObjectNavEnv(gym.Env):
         self._target_index = self.vocabulary.index(target)
         self._state = scene.state_index(episode["start"])
         self._distance = scene.distances(target)
+        self._expert = scene.expert_actions(target)
         d0 = int(self._distance[self._state])
         if d0 < 0:
             raise ValueError(f"episode {episode!r}: target {target!r} is unreachable from start {episode['start']!r}")
@@ -270,13 +271,13 @@ class ObjectNavEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, self._info()
 
     def _observation(self) -> dict[str, np.ndarray]:
-        state = self._scene.states[self._state]
-        feats, boxes, scores = self._scene.detections(state)
+        # Fresh copies of the in-memory table's rows (gymnasium: callers keep what they are given).
+        resnet, feats, boxes, scores = self._scene.observation_at(self._state)
         return {
-            "resnet": self._scene.resnet(state),  # (512, 7, 7)
-            "det_features": feats,  # (N, 256)
-            "det_boxes": boxes,  # (N, 4)
-            "det_scores": scores,  # (N,)
+            "resnet": resnet.copy(),  # (512, 7, 7)
+            "det_features": feats.copy(),  # (N, 256)
+            "det_boxes": boxes.copy(),  # (N, 4)
+            "det_scores": scores.copy(),  # (N,)
             "target": np.int64(self._target_index),  # (), int64 scalar (gymnasium Discrete)
         }
 
@@ -297,6 +298,8 @@ class ObjectNavEnv(gym.Env):
             "max_steps": self._limit,
             "success": self._success,
             "last_action_success": self._last_action_success,
+            # The shortest-path expert's action here (imitation labels, the oracle agent); not an observation.
+            "expert_action": int(self._expert[self._state]),
         }
 
     # -- rendering -----------------------------------------------------------------------------

@@ -152,6 +152,59 @@ def best_per_category(
 
 
 # ----------------------------------------------------------------------------------------------
+# in-memory observations
+
+
+@dataclass(frozen=True)
+class ObservationTable:
+    """All states' observations of one scene, in graph order (read-only arrays)."""
+
+    resnet: np.ndarray  # (S, 512, 7, 7) float32
+    features: np.ndarray  # (S, N, 256) float32
+    boxes: np.ndarray  # (S, N, 4) float32
+    scores: np.ndarray  # (S, N) float32
+
+    @property
+    def nbytes(self) -> int:
+        return self.resnet.nbytes + self.features.nbytes + self.boxes.nbytes + self.scores.nbytes
+
+
+class _LRUTables:
+    """Process-wide LRU of ObservationTables under a byte budget (the most recent one always stays)."""
+
+    def __init__(self) -> None:
+        self._tables: OrderedDict[tuple, ObservationTable] = OrderedDict()
+
+    @staticmethod
+    def budget() -> int:
+        raw = os.environ.get("GMN_OBS_CACHE_MB", "4096")
+        try:
+            mb = float(raw)
+        except ValueError:
+            raise ValueError(f"GMN_OBS_CACHE_MB={raw!r}: expected a number of megabytes") from None
+        return int(mb * 2**20)
+
+    def get(self, key: tuple) -> ObservationTable | None:
+        t = self._tables.get(key)
+        if t is not None:
+            self._tables.move_to_end(key)
+        return t
+
+    def put(self, key: tuple, table: ObservationTable) -> None:
+        self._tables[key] = table
+        self._tables.move_to_end(key)
+        limit = self.budget()
+        while len(self._tables) > 1 and sum(t.nbytes for t in self._tables.values()) > limit:
+            self._tables.popitem(last=False)
+
+    def clear(self) -> None:
+        self._tables.clear()
+
+
+_OBS_CACHE = _LRUTables()
+
+
+# ----------------------------------------------------------------------------------------------
 # the scene
 
 
@@ -213,6 +266,7 @@ class OfflineScene:
         self._datasets: dict[str, dict[str, object]] = {}
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
+        self._experts: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
         self._valid_targets: tuple[str, ...] | None = None
 
@@ -498,6 +552,25 @@ class OfflineScene:
         self._distances[category] = d
         return d
 
+    def expert_actions(self, category: str) -> np.ndarray:
+        """``(S,)`` int64: the shortest-path expert's action per state for ``category``.
+
+        Done where the target is visible; elsewhere the navigation action whose next state is
+        nearest the target (ties go to the lowest action index, so MoveAhead first); Done where
+        the target cannot be reached. Labels for imitation (DAgger) and the oracle agent; cached.
+        """
+        cached = self._experts.get(category)
+        if cached is not None:
+            return cached
+        d = self.distances(category).astype(np.int64)  # (S,)
+        nxt = d[self.transition_table]  # (S, 5): distance after each move
+        nxt = np.where(nxt < 0, np.iinfo(np.int64).max, nxt)
+        act = np.argmin(nxt, axis=1)  # first minimum: lowest action index
+        act = np.where(d > 0, act, len(ACTIONS) - 1)  # Done at goals and where unreachable
+        act.setflags(write=False)
+        self._experts[category] = act
+        return act
+
     def shortest_path_length(self, state: str, category: str) -> int | None:
         """SPEC §2's L: nodes on the shortest path from ``state`` to a state where ``category`` is
         visible (actions + 1, so an optimal episode ending with Done has SPL 1); None if unreachable."""
@@ -527,6 +600,35 @@ class OfflineScene:
             return best_per_category(rows, len(self.vocabulary), self.image_size)
         except ValueError as e:
             raise SceneFormatError(self.name, self.detection_file, f"state {state!r}: {e}") from None
+
+    def observation_at(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(resnet (512, 7, 7), features (N, 256), boxes (N, 4), scores (N,)) of state ``index``,
+        read-only views of the scene's in-memory table (``preload``): one HDF5 read per state per
+        process instead of one per step."""
+        t = self.preload()
+        return t.resnet[index], t.features[index], t.boxes[index], t.scores[index]
+
+    def preload(self) -> "ObservationTable":
+        """Every state's observation in memory, shared by all envs of this process (LRU cache,
+        ``GMN_OBS_CACHE_MB``, default 4096 MB; a scene of the quickstart is ~60 MB)."""
+        key = (str(self.path.resolve()), self.vocabulary.name, len(self.vocabulary), self.image_size)
+        table = _OBS_CACHE.get(key)
+        if table is None:
+            num = self.num_states
+            resnet = np.empty((num, *RESNET_SHAPE), np.float32)
+            n = len(self.vocabulary)
+            feats = np.empty((num, n, DET_FEATURE_DIM), np.float32)
+            boxes = np.empty((num, n, 4), np.float32)
+            scores = np.empty((num, n), np.float32)
+            for i, state in enumerate(self.states):
+                resnet[i] = self.resnet(state)
+                feats[i], boxes[i], scores[i] = self.detections(state)
+            for a in (resnet, feats, boxes, scores):
+                a.setflags(write=False)
+            table = ObservationTable(resnet, feats, boxes, scores)
+            _OBS_CACHE.put(key, table)
+            self.close()  # everything is in memory now
+        return table
 
     @property
     def has_images(self) -> bool:
