@@ -293,7 +293,9 @@ class ObjectNavEnv(gym.Env):
             "state": self._scene.states[self._state],
             "shortest_path_length": self._shortest,  # L at the episode start, nodes
             "distance": d + 1 if d >= 0 else -1,  # L from the current state, nodes
-            "path_length": self._steps + 1,  # P: actions taken + 1, nodes
+            # P: actions taken, the final Done included (SAVN compute_spl): an optimal episode, d moves
+            # then Done, has P = d + 1 = L.
+            "path_length": self._steps,
             "steps": self._steps,
             "max_steps": self._limit,
             "success": self._success,

@@ -221,7 +221,7 @@ class ThorObjectNavEnv(gym.Env):
         return {"episode_id": self._episode_id, "scene": self._scene, "target_name": self._target,
                 "room_type": room_type_from_name(self._scene) or "unknown",
                 "state": state_key_from_agent(self._event.metadata["agent"], self.rotate_step),
-                "path_length": self._steps + 1, "success": self._success,
+                "path_length": self._steps, "success": self._success,
                 "shortest_path_length": self._shortest if self._shortest is not None else -1}
 
     def render(self):

@@ -1,8 +1,10 @@
 """ObjectNav metrics (SPEC §2): SR and SPL over path-length buckets, per room type and target.
 
 An episode record is a dict with at least ``success`` (bool), ``path_length`` P and
-``shortest_path_length`` L, both counted in nodes (actions + 1), so an optimal episode ending with
-Done has SPL 1. SPL = S · L / max(L, P) (Anderson et al. 2018).
+``shortest_path_length`` L. The field's convention (SAVN ``compute_spl``): P is the episode length
+in actions, the final Done included; L counts the nodes of the shortest path (its moves + 1). An
+optimal episode — d moves, then Done — has P = d + 1 = L and SPL 1 (the shortest-path oracle's
+SPL is exactly 100, tested). SPL = S · L / max(L, P) (Anderson et al. 2018).
 """
 
 from __future__ import annotations

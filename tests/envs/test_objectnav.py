@@ -38,7 +38,7 @@ def test_check_env_and_observation_contract(thor_root):
     assert env.action_space.n == len(ACTIONS) == 6
     for k in ("state", "scene", "room_type", "target_name", "shortest_path_length", "success", "path_length", "episode_id"):
         assert k in info
-    assert info["path_length"] == 1 and info["success"] is False
+    assert info["path_length"] == 0 and info["success"] is False
 
 
 def test_registered_make(thor_root):
@@ -60,7 +60,7 @@ def test_rewards_exactly_as_specified(thor_root):
     assert r == pytest.approx(-0.01) and not info["last_action_success"]
     _, r, term, trunc, info = env.step(DONE)  # Fridge visible at 0.50|0.75|0|0
     assert r == 5.0 and term and not trunc and info["success"]
-    assert info["path_length"] == 6 and info["shortest_path_length"] == 2  # MoveAhead, Done
+    assert info["path_length"] == 5 and info["shortest_path_length"] == 2  # 5 actions; shortest: MoveAhead, Done
 
 
 def test_done_without_target_fails(thor_root):
@@ -105,7 +105,7 @@ def test_step_limits(thor_root):
     for t in range(30):
         _, _, term, trunc, info = env.step(RIGHT)
         assert not term and trunc == (t == 29)
-    assert info["path_length"] == 31 and info["max_steps"] == 30
+    assert info["path_length"] == 30 and info["max_steps"] == 30
     with pytest.raises(RuntimeError, match="reset"):
         env.step(RIGHT)
     assert make(thor_root, split="test").reset(seed=0)[1]["max_steps"] == 100

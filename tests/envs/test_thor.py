@@ -121,4 +121,4 @@ def test_env_with_fake_controller():
     env.reset(options={"target": "Fridge"})
     env.step(0), env.step(0)
     _, r, term, _, info = env.step(5)
-    assert term and info["success"] and r == 5.0 and info["path_length"] == 4
+    assert term and info["success"] and r == 5.0 and info["path_length"] == 3

@@ -27,7 +27,7 @@ def test_pictures_and_videos_of_real_episodes(eval_data, tmp_path):
     for tr, ep in zip(trajs, episodes):
         assert tr.states[0] == ep["start"]
         assert tr.actions[0] is None and all(a is not None for a in tr.actions[1:])
-        assert len(tr.states) == tr.info["path_length"]  # P counts nodes: one state per node
+        assert len(tr.states) == tr.info["path_length"] + 1  # P counts actions: the start plus one state per action
         assert 2 <= len(tr.states) <= 7  # at most eval_max_steps actions
 
     records = render_trajectories(trajs, eval_data, tmp_path / "out", module.hparams["config"], video=True, fps=4)

@@ -19,7 +19,7 @@ def test_episode_end_returns_next_episode_and_final_info(tiny_bench, vectorizati
         assert truncated.all() and not terminated.any()
         assert sorted(e["env_index"] for e in ended) == [0, 1]
         for e in ended:
-            assert e["path_length"] == 4 and e["success"] is False and e["scene"] == "FloorPlan1"
+            assert e["path_length"] == 3 and e["success"] is False and e["scene"] == "FloorPlan1"
         assert obs["resnet"].shape == (2, 512, 7, 7)  # SAME_STEP: already the next episode's first frame
         _, _, _, _, infos = envs.step(np.array([1, 1]))
         assert finished_episodes(infos) == []
