@@ -1,7 +1,9 @@
-"""`gmn test` and periodic validation: fixed episode lists, repeated runs, random-agent baseline.
+"""`gmn test` and periodic validation: fixed episode lists, repeated runs, the baseline rows.
 
 Results land in ``<run_dir>/test_results.json``: SR/SPL per bucket, room type and target, mean ±
-std over the runs, for the trained policy and for the random agent on the same episodes.
+std over the runs, for the trained policy ("ours"; plus "ours_greedy", argmax actions, when the
+evaluation samples) and for the baselines of ``gmn.eval.baselines`` ("random", "rule", "oracle")
+on the same episodes.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import torch
 
+from gmn.eval.baselines import BASELINES, OracleAgent
 from gmn.eval.metrics import mean_std, summarize
 from gmn.eval.runner import run_episodes
 from gmn.io import atomic_write_text
@@ -49,18 +53,20 @@ def _interleave(episodes: list[dict], total: int | None) -> list[dict]:
     return out
 
 
-def evaluate_split(policy, env_kwargs: dict, data_dir: str, split: str, episodes_per_room_type: int,
+def evaluate_split(agent, env_kwargs: dict, data_dir: str, split: str, episodes_per_room_type: int,
                    greedy: bool, num_envs: int, seed: int, device, total_episodes: int | None = None,
                    vocabulary: str = "ai2thor", run_seed: int = 0) -> dict:
+    """Play the fixed episodes of ``split`` with ``agent`` (a policy, a baseline, None = random)."""
     episodes = _interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
     def make_env():
         return gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs)
 
+    policy = agent if isinstance(agent, torch.nn.Module) else None
     was_training = policy.training if policy is not None else False
     if policy is not None:
         policy.eval()
     try:
-        results = run_episodes(make_env, episodes, policy, greedy=greedy, num_envs=num_envs, seed=run_seed, device=device)
+        results = run_episodes(make_env, episodes, agent, greedy=greedy, num_envs=num_envs, seed=run_seed, device=device)
     finally:
         if policy is not None and was_training:
             policy.train()
@@ -88,20 +94,30 @@ def _aggregate(run_summaries: list[dict]) -> dict:
     return out
 
 
+def test_agents(module) -> list[tuple[str, Any, bool]]:
+    """(row name, agent, greedy) of every row of a test: the policy as configured (``evaluation.greedy``),
+    the policy greedy as well when that samples, then the baselines."""
+    rows = [("ours", module.policy, module.eval_cfg.greedy)]
+    if not module.eval_cfg.greedy:
+        rows.append(("ours_greedy", module.policy, True))
+    return rows + [(name, cls(), False) for name, cls in BASELINES.items()]
+
+
 def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
-    """Evaluate ``module.policy`` and the random agent on the fixed test episodes; write test_results.json."""
+    """Evaluate ``module.policy`` and the baselines on the fixed test episodes; write test_results.json."""
     ev, env_cfg = module.eval_cfg, module.env_cfg
     kwargs = module.env_kwargs("test", False)
     per_method = {}
-    for name, policy in (("ours", module.policy), ("random", None)):
+    for name, agent, greedy in test_agents(module):
+        deterministic = greedy or isinstance(agent, OracleAgent)
         runs = []
         for r in range(ev.runs):
-            s = evaluate_split(policy, kwargs, env_cfg.data_dir, "test", ev.test_episodes_per_room_type, ev.greedy,
+            s = evaluate_split(agent, kwargs, env_cfg.data_dir, "test", ev.test_episodes_per_room_type, greedy,
                                ev.num_envs, ev.episode_seed, module.device, vocabulary=module.config.vocabulary, run_seed=r)
             s.pop("episodes")
             runs.append(s)
-            if policy is not None and ev.greedy:
-                runs.extend([s] * (ev.runs - 1))  # greedy runs are identical: do not re-run them
+            if deterministic:
+                runs.extend([s] * (ev.runs - 1))  # greedy / oracle runs are identical: do not re-run them
                 break
         per_method[name] = {**_aggregate(runs), "runs": runs}
     results = {
@@ -112,8 +128,7 @@ def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
         "greedy": ev.greedy,
         "episodes": per_method["ours"]["overall"]["ALL"]["n"],
         "model_config": module.hparams.get("config"),
-        "ours": per_method["ours"],
-        "random": per_method["random"],
+        **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"
     }
     atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
     from gmn.eval.tables import write_run_tables
@@ -139,15 +154,23 @@ def _log_wandb(logger, results: dict) -> None:
                 logger.experiment.summary[f"test/{r['method']}/{m}/{r['bucket']}"] = r[f"{m}_mean"]
 
 
-def format_results(results: dict) -> str:
-    """A short Markdown table of SR/SPL (mean ± std) per bucket, ours vs random."""
+def format_results(results: dict, buckets: tuple[str, ...] = ("ALL", "L>=5")) -> str:
+    """A short Markdown table: SR/SPL (mean ± std) per bucket, one line per row of the results."""
+    from gmn.eval.tables import METHOD_LABELS
+
     def cell(m):
         if m["mean"] is None:
             return "–"
         return f"{m['mean']:.1f} ± {m['std']:.1f}"
 
-    lines = ["| method | bucket | n | SR (%) | SPL (%) |", "|---|---|---|---|---|"]
-    for name in ("random", "ours"):
-        for b, v in results[name]["overall"].items():
-            lines.append(f"| {name} | {b} | {v['n']} | {cell(v['SR'])} | {cell(v['SPL'])} |")
+    names = [n for n in METHOD_LABELS if n in results]
+    lab = [b.replace(">=", "≥") for b in buckets]
+    head = ["method"] + [f"{m} {b} (%)" for b in lab for m in ("SR", "SPL")]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in names:
+        ov = results[name]["overall"]
+        lines.append("| " + " | ".join([METHOD_LABELS[name]] + [cell(ov[b][m]) for b in buckets for m in ("SR", "SPL")]) + " |")
+    if names:
+        n = results[names[0]]["overall"]
+        lines.append("| " + " | ".join(["n (episodes)"] + [c for b in buckets for c in (str(n[b]["n"]), "")]) + " |")
     return "\n".join(lines)

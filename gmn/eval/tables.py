@@ -29,6 +29,13 @@ from gmn.models.config import ModelConfig
 
 RESULTS_FILE = "test_results.json"
 
+# The rows of one results file (gmn.eval.evaluate.run_test), in table order. "ours" and "random" are
+# in every file; "rule", "oracle" and "ours_greedy" (absent when the test itself is greedy) in files
+# written since the baselines were added — older files show "–" there.
+METHOD_LABELS = {"random": "Random", "rule": "Rule agent", "oracle": "Shortest-path oracle", "ours": "Ours",
+                 "ours_greedy": "Ours (greedy)"}
+BASELINE_ROWS = ("random", "rule", "oracle")
+
 # ModelConfig switches that name a row of the paper's tables (Tables I, II, IV, V).
 IDENTITY = ("graph", "local_scan", "global_scan", "temporal_scan", "edge_prior", "ordering", "top_k", "prior",
             "prior_noise", "temporal_order", "sequence_model")
@@ -163,7 +170,7 @@ def load_run(path: str | os.PathLike) -> Run:
     mc = results.get("model_config")
     if not isinstance(mc, dict):
         raise RunError(f"{p}: no 'model_config' (the table row is read from it); rerun `gmn test` with this gmn")
-    for method in ("ours", "random"):
+    for method in [m for m in METHOD_LABELS if m in ("ours", "random") or m in results]:
         overall = _need(results, (method, "overall"), "results", p)
         for b in BUCKETS:
             cell = _need(overall, (b,), f"{method}.overall", p)
@@ -337,13 +344,14 @@ def _record(table: str, bench: str, row: str, label: str, method: str, bucket: s
 
 
 def _method_rows(rows: dict[str, list[Run]]) -> list[tuple[str, str, str, list[Run]]]:
-    """(row key, label, method in the JSON, runs) for Tables II/III: Random, then our variants.
+    """(row key, label, method in the JSON, runs) for Tables II/III: the baselines (random, rule,
+    oracle), then our variants.
 
-    The random agent is evaluated inside every run on that run's episodes; the table takes it from
-    the full model's run (else any run of the benchmark), so it saw the same episodes.
+    The baselines are evaluated inside every run on that run's episodes; the table takes them from
+    the full model's run (else any run of the benchmark), so they saw the same episodes.
     """
     any_runs = rows.get("full") or next(iter(rows.values()), [])
-    out = [("random", "Random", "random", any_runs[:1])]
+    out = [(m, METHOD_LABELS[m], m, any_runs[:1]) for m in BASELINE_ROWS]
     for key in ("baseline", "transformer", "ls_gs", "full"):
         out.append((key, ROWS[key].label, "ours", rows.get(key, [])))
     return out
@@ -355,7 +363,7 @@ def table_comparison(selected: dict) -> Table:
     header = ["Method"] + [f"{_short(b)} {col}" for b in benches
                            for col in ("SR ALL (%)", "SPL ALL (%)", "SR L≥5 (%)", "SPL L≥5 (%)")]
     t = Table("table2_comparison", "Table II — comparison (SR / SPL, mean ± std over evaluation runs)", header, [])
-    keys = [("random", "Random")] + [(k, ROWS[k].label) for k in ("baseline", "transformer", "ls_gs", "full")]
+    keys = [(m, METHOD_LABELS[m]) for m in BASELINE_ROWS] + [(k, ROWS[k].label) for k in ("baseline", "transformer", "ls_gs", "full")]
     for key, label in keys:
         line = [label]
         for b in benches:
@@ -367,7 +375,9 @@ def table_comparison(selected: dict) -> Table:
                 t.records.append(_record(t.name, b, key, label, method, bucket, metric, c, rs))
         t.rows.append(line)
     t.notes.append("Baseline is this project's no-graph variant (Table IV row 1), the paper's Baseline row "
-                   "[Zhu 2017] in spirit; Random is the uniform agent on the same episodes.")
+                   "[Zhu 2017] in spirit. Random (uniform actions), Rule agent (reads only the target's "
+                   "detection: turn, centre, walk, Done) and Shortest-path oracle (the offline graph's "
+                   "expert: SPL 100 by construction) played the same episodes, in the full model's run.")
     return t
 
 
@@ -520,7 +530,9 @@ def run_markdown(results: dict) -> str:
         head += f"checkpoint: `{results['checkpoint']}`; data: `{results.get('data_dir', '?')}`\n\n"
     hdr = ["Method"] + [f"SR {lab[b]} (%)" for b in buckets] + [f"SPL {lab[b]} (%)" for b in buckets]
     lines = ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
-    for name, label in (("random", "Random"), ("ours", "Ours")):
+    for name, label in METHOD_LABELS.items():
+        if name not in results:
+            continue
         ov = results[name]["overall"]
         lines.append("| " + " | ".join([label] + [_fmt(ov[b]["SR"]) for b in buckets] + [_fmt(ov[b]["SPL"]) for b in buckets]) + " |")
     lines.append("| n (episodes) | " + " | ".join(str(results["ours"]["overall"][b]["n"]) for b in buckets) + " |" + " |" * len(buckets))
@@ -529,15 +541,17 @@ def run_markdown(results: dict) -> str:
         keys = sorted(set(results["ours"].get(group, {})) | set(results["random"].get(group, {})))
         if not keys:
             continue
+        others = [m for m in METHOD_LABELS if m != "ours" and m in results]
         hdr = [title.split()[-1].replace("type", "room type"), "n", "SR ALL (%)", "SPL ALL (%)", "SR L≥5 (%)",
-               "SPL L≥5 (%)", "Random SR ALL (%)"]
+               "SPL L≥5 (%)"] + [f"{METHOD_LABELS[m]} SR ALL (%)" for m in others]
         rows = ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
         for k in keys:
             o = results["ours"].get(group, {}).get(k, {})
-            rnd = results["random"].get(group, {}).get(k, {})
             rows.append("| " + " | ".join([k, str(o.get("ALL", {}).get("n", 0)), _fmt(o.get("ALL", {}).get("SR")),
                                            _fmt(o.get("ALL", {}).get("SPL")), _fmt(o.get("L>=5", {}).get("SR")),
-                                           _fmt(o.get("L>=5", {}).get("SPL")), _fmt(rnd.get("ALL", {}).get("SR"))]) + " |")
+                                           _fmt(o.get("L>=5", {}).get("SPL"))]
+                                          + [_fmt(results[m].get(group, {}).get(k, {}).get("ALL", {}).get("SR"))
+                                             for m in others]) + " |")
         out += f"\n### {title}\n\n" + "\n".join(rows) + "\n"
     return out
 
@@ -548,7 +562,7 @@ RUN_CSV_FIELDS = ["method", "group", "key", "bucket", "n", "SR_mean", "SR_std", 
 def run_records(results: dict) -> list[dict]:
     """One CSV record per (method, group, key, bucket) of a results dict."""
     recs = []
-    for method in ("ours", "random"):
+    for method in [m for m in METHOD_LABELS if m in results]:
         res = results[method]
         groups = [("overall", "", res["overall"])] + [(g, k, v) for g in ("room_type", "target")
                                                        for k, v in sorted(res.get(g, {}).items())]

@@ -73,6 +73,36 @@ def test_report_from_two_real_runs(two_runs, tmp_path):
     assert any(p.endswith("fig5_sr_vs_relation_variance.png") for p in out["figures"])
 
 
+def test_report_and_run_tables_show_the_baseline_rows(two_runs, tmp_path):
+    full = json.loads((two_runs["full"] / "test_results.json").read_text())
+    out = report([str(two_runs["full"]), str(two_runs["ls_gs"])], out=str(tmp_path / "rep"), figures=False)
+    lines = Path(out["tables"]).read_text().splitlines()
+    for method, label in (("random", "Random"), ("rule", "Rule agent"), ("oracle", "Shortest-path oracle")):
+        rows = [line for line in lines if line.startswith(f"| {label} |")]
+        assert len(rows) == 2, label  # Table II and Table III
+        assert cell(full, method, "ALL", "SR") in rows[0] and cell(full, method, "ALL", "SPL") in rows[0]
+    assert any(line.startswith("| Shortest-path oracle | 100.00 ± 0.00 | 100.00 ± 0.00 |") for line in lines)
+    with open(out["csv"]) as f:
+        recs = {(r["table"], r["row"], r["bucket"], r["metric"]): r for r in csv.DictReader(f)}
+    assert float(recs[("table2_comparison", "oracle", "ALL", "SPL")]["mean"]) == 100.0
+    assert float(recs[("table2_comparison", "rule", "ALL", "SR")]["mean"]) == pytest.approx(
+        full["rule"]["overall"]["ALL"]["SR"]["mean"])
+
+    md = (two_runs["full"] / "test_results.md").read_text()
+    for label in ("Random", "Rule agent", "Shortest-path oracle", "Ours", "Ours (greedy)"):
+        assert f"\n| {label} | " in md, label
+    with open(two_runs["full"] / "test_results.csv") as f:
+        methods = {r["method"] for r in csv.DictReader(f)}
+    assert methods == {"ours", "ours_greedy", "random", "rule", "oracle"}
+
+    from gmn.eval.evaluate import format_results
+
+    table = format_results(full)
+    for label in ("Random", "Rule agent", "Shortest-path oracle", "Ours", "Ours (greedy)"):
+        assert f"| {label} | " in table, label
+    assert "| Shortest-path oracle | 100.0 ± 0.0 | 100.0 ± 0.0 |" in table
+
+
 def test_run_test_writes_csv_and_markdown(two_runs):
     run = two_runs["full"]
     res = json.loads((run / "test_results.json").read_text())
