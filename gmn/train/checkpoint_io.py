@@ -1,7 +1,14 @@
-"""Checkpoint writing that never leaves a half-written file: write to a temp file, then rename."""
+"""Checkpoint writing that never leaves a half-written file: write to a temp file, then rename.
+
+The temp file sits beside the target (same file system, so ``os.replace`` is atomic), is flushed
+and fsync'ed before the rename, and is removed if anything fails; the previous checkpoint stays
+until the new one is whole. A full disk is reported as such, naming the file, instead of torch's
+``[enforce fail at inline_container.cc]``.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -10,17 +17,53 @@ from typing import Any, Optional
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
+TMP_SUFFIX = ".tmp"
+
+
+def _open_for_write(path: str):
+    """The temp file's handle (a function of its own so a test can put a full disk under it)."""
+    return open(path, "wb")
+
+
+def _os_error(e: BaseException) -> Optional[OSError]:
+    """The OSError behind ``e``: torch's zip writer turns a failed write into ``RuntimeError: [enforce
+    fail at inline_container.cc]`` with the OSError as its context."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, OSError):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
+def stale_temp_files(directory: str | os.PathLike) -> list[Path]:
+    """Temp files a killed writer left in ``directory`` (``.<name>.<random>.tmp``)."""
+    d = Path(directory)
+    return sorted(p for p in d.glob(f".*.ckpt.*{TMP_SUFFIX}") if p.is_file()) if d.is_dir() else []
+
 
 class AtomicCheckpointIO(TorchCheckpointIO):
     def save_checkpoint(self, checkpoint: dict[str, Any], path, storage_options: Optional[Any] = None) -> None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
         os.close(fd)
         try:
-            torch.save(checkpoint, tmp)
+            with _open_for_write(tmp) as f:
+                torch.save(checkpoint, f)
+                f.flush()
+                os.fsync(f.fileno())  # the rename must not become visible before the data (power loss)
             os.replace(tmp, path)  # atomic on POSIX: the old checkpoint stays until the new one is whole
-        except BaseException:
+        except Exception as e:  # noqa: BLE001 - re-raised, naming the file
+            cause = _os_error(e)
+            if cause is None:
+                raise
+            full = cause.errno in (errno.ENOSPC, errno.EDQUOT)
+            what = "no space left on device" if full else (cause.strerror or str(cause))
+            hint = f"; free space in {path.parent}" if full else ""
+            raise OSError(cause.errno, f"{what} while writing {path} (the previous checkpoint there, if any, "
+                                       f"is intact{hint})") from e
+        finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-            raise

@@ -103,8 +103,15 @@ class NavigationModule(L.LightningModule):
         # Lightning calls this on one process per node, before setup: the place to generate data.
         c = self.env_cfg
         if c.synth_scenes_per_type is not None and not (Path(c.data_dir) / "splits.json").exists():
+            import sys
+
             from gmn.envs.synth.generate import synth
 
+            # Said out loud: a misspelt data_dir must not silently start a fresh benchmark.
+            print(f"gmn: env.data_dir={c.data_dir!r} has no splits.json: generating the built-in benchmark in "
+                  f"{Path(c.data_dir).resolve()} ({c.synth_scenes_per_type} scenes per room type, seed "
+                  f"{c.synth_seed}; refused unless that folder is empty or was made by `gmn data synth`)",
+                  file=sys.stderr, flush=True)
             synth(out=c.data_dir, scenes_per_type=c.synth_scenes_per_type, seed=c.synth_seed,
                   room_types=c.room_types, vocabulary=self.config.vocabulary, room_size=c.synth_room_size,
                   images=c.synth_images)

@@ -6,6 +6,12 @@ which is written LAST: a folder with metadata.json is finished and skipped on th
 (resume); anything else is regenerated. Scenes are built in ``<out>/.FloorPlanN.tmp`` and renamed
 into place, so a crash never leaves a half scene under its real name.
 
+Generation writes only into an empty (or new) folder or one it made itself: the marker file
+``.gmn-synth.json`` is written there first. Anything else — in particular the real AI2-THOR
+offline data, whose scene folders need not have a metadata.json — is refused, naming the folder
+and what was found (``claim_output_folder``). Folders made before the marker existed (only
+splits.json, episode lists and scenes whose metadata.json says ``gmn-synth``) are adopted.
+
 Reproducible: each scene's seed is derived from ``(seed, scene name)`` only, so a scene does not
 depend on which others are generated; HDF5 datasets are written in a fixed order without
 timestamps (``track_times=False``) and the JSON has no times, so the same seed on the same machine
@@ -70,6 +76,48 @@ def make_splits(scenes_per_type: int) -> dict[str, list[int]]:
     n_train = min(k - 2, max(1, round(2 * k / 3)))
     rest = list(range(n_train + 1, k + 1))
     return {"train": list(range(1, n_train + 1)), "val": rest[0::2], "test": rest[1::2]}
+
+
+MARKER = ".gmn-synth.json"
+"""Written into ``out`` before anything else: this folder is the generator's to write into."""
+
+
+def _generated_by_us(entry: Path) -> bool:
+    """An entry the generator writes (for folders made before the marker existed)."""
+    name = entry.name
+    if entry.is_file():
+        return name == "splits.json" or (name.startswith("episodes_") and name.endswith(".json"))
+    if name.startswith(".FloorPlan") and name.endswith(".tmp"):
+        return True
+    meta = entry / "metadata.json"
+    if not (name.startswith("FloorPlan") and meta.is_file()):
+        return False
+    try:
+        return str(json.loads(meta.read_text()).get("generator", "")).startswith("gmn-synth")
+    except (ValueError, OSError, AttributeError):
+        return False
+
+
+def claim_output_folder(root: Path) -> None:
+    """Make ``root`` the generator's (write ``MARKER``) if it is new, empty or already ours; ValueError
+    naming the folder and its contents otherwise (generation replaces unfinished scene folders)."""
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"out={str(root)!r} exists and is not a folder")
+    if (root / MARKER).is_file():
+        return
+    entries = sorted(root.iterdir()) if root.is_dir() else []
+    foreign = [p for p in entries if not _generated_by_us(p)]
+    if foreign:
+        shown = ", ".join(p.name + ("/" if p.is_dir() else "") for p in foreign[:6])
+        more = f" and {len(foreign) - 6} more" if len(foreign) > 6 else ""
+        raise ValueError(
+            f"refusing to generate the built-in benchmark into {str(root.resolve())!r}: the folder is not empty and "
+            f"was not made by `gmn data synth` (no {MARKER}); it holds {shown}{more}. Generation only writes into "
+            "an empty folder or one it made itself. If this is real data (e.g. the AI2-THOR offline scenes), "
+            "add its splits.json or unset env.synth_scenes_per_type; otherwise choose another folder.")
+    root.mkdir(parents=True, exist_ok=True)
+    _write_json(root / MARKER, {"generator": _generator_version(),
+                                "note": "made by gmn data synth; the generator may write into this folder"})
 
 
 def _write_json(path: Path, obj) -> None:
@@ -258,7 +306,7 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     splits = make_splits(scenes_per_type)
     root = Path(out)
-    root.mkdir(parents=True, exist_ok=True)
+    claim_output_folder(root)
     _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
                                        for s, ks in splits.items()})
     todo = [(f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}", t) for t in types for k in range(1, scenes_per_type + 1)]
