@@ -18,6 +18,7 @@ greedy actions agree.
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 import time
 import warnings
@@ -191,7 +192,9 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
 
     Args:
         ckpt: a gmn Lightning checkpoint (its ``gmn`` section holds the model config).
-        out: output folder (created); gets policy.onnx, resnet18.onnx, detector.onnx, gmn_model.json.
+        out: output folder: new, empty or a previous export, which is replaced as a whole only once
+            the new one is written and verified (a failed export leaves it untouched); gets
+            policy.onnx, resnet18.onnx, detector.onnx, gmn_model.json.
         detector: local folder of a transformers ``DetrForObjectDetection`` (``save_pretrained``);
             None: no detector.onnx (the runtime then needs ``--no-detector``).
         label_map: detector classes → vocabulary: 'coco', 'identity' or a JSON {category: class}.
@@ -208,19 +211,91 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
-    from gmn.data.vocabulary import load_vocabulary
-    from gmn.observation import ACTIONS, DONE
-    from gmn.train.module import load_policy_from_checkpoint
-
     if not Path(ckpt).is_file():
         raise ValueError(f"ckpt={ckpt!r}: no such file")
     if quantize is not None and quantize not in QUANTIZE:
         raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    # A stale sidecar must not vouch for half-written new files: it is the last thing written.
-    (out_dir / SIDECAR_NAME).unlink(missing_ok=True)
+    final_dir = Path(os.path.realpath(out))  # a symlinked folder: its target is replaced
+    check_out_folder(final_dir)
+    final_dir.parent.mkdir(parents=True, exist_ok=True)
+    # Everything is built and verified in a temporary sibling folder and swapped in only when whole:
+    # a failed export (bad checkpoint, parity, a crash) leaves the previous export as it was.
+    out_dir = Path(tempfile.mkdtemp(dir=final_dir.parent, prefix=f".{final_dir.name}.export-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(out_dir, 0o777 & ~umask)  # mkdtemp makes it 0700; the folder is copied to a robot and shared
+    try:
+        sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
+                               resnet_weights, resnet_seed, verify, verify_steps, quantize)
+        swap_into_place(out_dir, final_dir)
+    finally:
+        shutil.rmtree(out_dir, ignore_errors=True)
+    sizes = ", ".join(f"{e['file']} {e['bytes'] / 1e6:.1f} MB" for e in sidecar["models"].values())
+    print(f"gmn export: wrote {final_dir} ({sizes})")
+    return sidecar
+
+
+EXPORT_FILES = (POLICY_FILE, RESNET_FILE, DETECTOR_FILE, SIDECAR_NAME)
+
+
+def check_out_folder(out_dir: Path) -> None:
+    """``--out`` must be new, empty or a previous export (it is replaced as a whole): ValueError otherwise."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"out={str(out_dir)!r} exists and is not a folder")
+    if not out_dir.is_dir() or (out_dir / SIDECAR_NAME).is_file():
+        return
+    foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in EXPORT_FILES and not p.name.startswith("."))
+    if foreign:
+        raise ValueError(f"out={str(out_dir)!r} is neither empty nor a `gmn export` folder (no {SIDECAR_NAME}; it "
+                         f"holds {foreign[:6]}): the export replaces its folder as a whole, choose a new or empty one")
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two folders in one atomic step (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0
+
+
+def swap_into_place(new_dir: Path, out_dir: Path) -> None:
+    """Put the finished export ``new_dir`` at ``out_dir``. Files of a previous export folder that the
+    export does not write (notes, edge-sim results) are carried over; the previous model files are not."""
+    if not out_dir.exists():
+        os.rename(new_dir, out_dir)
+        return
+    for p in out_dir.iterdir():
+        if p.name not in EXPORT_FILES and not p.name.startswith(".") and not (new_dir / p.name).exists():
+            (shutil.copytree if p.is_dir() else shutil.copy2)(p, new_dir / p.name)
+    if _exchange(new_dir, out_dir):
+        return  # new_dir now holds the previous export; the caller removes it
+    old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.previous-"))
+    os.rmdir(old)
+    os.rename(out_dir, old)  # not atomic as a pair: between the two renames there is no out_dir
+    os.rename(new_dir, out_dir)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
+                 resnet_seed, verify, verify_steps, quantize) -> dict:
+    from gmn.data.vocabulary import load_vocabulary
+    from gmn.observation import ACTIONS, DONE
+    from gmn.train.module import load_policy_from_checkpoint
+
     policy, meta = load_policy_from_checkpoint(ckpt)
+    bad = [n for n, p in policy.named_parameters() if not torch.isfinite(p).all()]
+    if bad:
+        raise ValueError(f"ckpt={ckpt!r}: {len(bad)} parameter tensors hold NaN or inf ({', '.join(bad[:4])}"
+                         f"{' ...' if len(bad) > 4 else ''}): the run diverged; export an earlier checkpoint")
     vocab = load_vocabulary(policy.config.vocabulary)
     t0 = time.perf_counter()
     path, state_entries, observation = export_policy(policy, out_dir)
@@ -278,6 +353,4 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         "export_seconds": round(time.perf_counter() - t0, 2),
     }
     write_sidecar(out_dir, sidecar)
-    sizes = ", ".join(f"{e['file']} {e['bytes'] / 1e6:.1f} MB" for e in models.values())
-    print(f"gmn export: wrote {out_dir} ({sizes})")
     return sidecar

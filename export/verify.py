@@ -7,7 +7,8 @@ after the FIFO memory has wrapped for row 0. PyTorch's greedy actions drive both
 side feeds its *own* state outputs back (as the robot does), so drift would accumulate. It fails
 unless every ONNX argmax equals PyTorch's and logits and values agree within ``atol``; for an
 int8 export (``exact_actions=False``) only the tolerance is enforced and the greedy-action
-agreement is counted and reported.
+agreement is counted and reported. Any non-finite output, PyTorch's or ONNX's, fails the check
+(a difference of NaN compares as "within tolerance" otherwise).
 """
 
 from __future__ import annotations
@@ -84,6 +85,13 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
             feed = {k: obs[k] for k in OBS_KEYS if k in graph_inputs} | {s["input"]: onnx_state[s["name"]] for s in state_entries}
             names = [o.name for o in session.get_outputs()]
             out = dict(zip(names, session.run(None, feed)))
+            where = f"{onnx_path}: batch {batch} step {t}"
+            if not (torch.isfinite(logits).all() and torch.isfinite(value).all()):
+                raise ParityError(f"{where}: the PyTorch policy itself produces non-finite outputs (logits "
+                                  f"{logits.tolist()}, value {value.tolist()}): the checkpoint is not usable")
+            bad = [n for n, v in out.items() if not np.all(np.isfinite(v))]
+            if bad:
+                raise ParityError(f"{where}: ONNX outputs {bad} are not finite")
             action = logits.argmax(-1)  # (B,) PyTorch's greedy choice drives both sides
             onnx_action = out["logits"].argmax(-1)
             dl = float(np.abs(out["logits"] - logits.numpy()).max())
@@ -93,8 +101,8 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
             agree, total = agree + int(same.sum()), total + int(same.size)
             tol_l = atol + rtol * float(np.abs(logits.numpy()).max())
             tol_v = atol + rtol * float(np.abs(value.numpy()).max())
-            if (exact_actions and not same.all()) or dl > tol_l or dv > tol_v:
-                raise ParityError(f"{onnx_path}: batch {batch} step {t}: PyTorch actions {action.tolist()}, ONNX "
+            if (exact_actions and not same.all()) or not (dl <= tol_l and dv <= tol_v):  # NaN fails too
+                raise ParityError(f"{where}: PyTorch actions {action.tolist()}, ONNX "
                                   f"{onnx_action.tolist()}, max |logit diff| {dl:.3g} (allowed {tol_l:.3g}), |value diff| {dv:.3g} "
                                   f"(allowed {tol_v:.3g})")
             state = state.with_action(action)
@@ -125,8 +133,10 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
             r = r.numpy()
             if g.shape != r.shape:
                 raise ParityError(f"{onnx_path}: {name} at batch {batch} has shape {g.shape}, PyTorch {r.shape}")
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
+                raise ParityError(f"{onnx_path}: {name} at batch {batch} is not finite (PyTorch or ONNX)")
             rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
             worst = max(worst, rel)
-            if rel > atol:
+            if not rel <= atol:
                 raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}

@@ -93,17 +93,18 @@ def test_gmn_export_command_line(tmp_path, checkpoints):
     assert sidecar["model_config"]["memory_mode"] == "window" and sidecar["verification"]["policy"]["batch_sizes"] == [1, 2]
 
 
-def test_failed_verification_leaves_no_sidecar(tmp_path, checkpoints, monkeypatch):
+def test_failed_verification_keeps_the_previous_export(tmp_path, checkpoints, monkeypatch):
     export(str(checkpoints["stream"]), str(tmp_path), resnet=False, verify=False)
-    assert (tmp_path / "gmn_model.json").is_file()
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
 
     def disagree(*args, **kwargs):
         raise ParityError("simulated disagreement")
 
     monkeypatch.setattr("export.verify.verify_policy", disagree)
     with pytest.raises(ParityError):
-        export(str(checkpoints["stream"]), str(tmp_path), resnet=False)
-    assert not (tmp_path / "gmn_model.json").exists()  # the runtime refuses this folder
+        export(str(checkpoints["window"]), str(tmp_path), resnet=False)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # the good export, untouched
+    assert not [p for p in tmp_path.parent.iterdir() if p.name.startswith(f".{tmp_path.name}.export-")]
 
 
 @pytest.mark.parametrize("mode", ["lstm", "all"])

@@ -1,0 +1,65 @@
+"""A failed export never destroys the previous one; parity never passes on NaN (issue 11 items 4, 5)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from export.onnx_export import export
+from export.verify import ParityError, verify_policy
+from gmn.train.module import load_policy_from_checkpoint
+
+
+def _nan_checkpoint(good, path):
+    ckpt = torch.load(good, weights_only=False)
+    ckpt["state_dict"]["policy.actor.bias"] = torch.full_like(ckpt["state_dict"]["policy.actor.bias"], float("nan"))
+    torch.save(ckpt, path)
+    return path
+
+
+def _files(d):
+    return {p.name: p.read_bytes() for p in d.iterdir()}
+
+
+def test_a_failed_export_leaves_the_previous_export_untouched(tmp_path, checkpoints):
+    out = tmp_path / "exported"
+    export(str(checkpoints["stream"]), str(out), resnet=False, verify=False)
+    before = _files(out)
+    bad = _nan_checkpoint(checkpoints["stream"], tmp_path / "nan.ckpt")
+    with pytest.raises(ValueError, match="NaN or inf.*actor.bias"):
+        export(str(bad), str(out), resnet=False)
+    assert _files(out) == before
+    with pytest.raises(ValueError, match="no such file"):
+        export(str(tmp_path / "missing.ckpt"), str(out), resnet=False)
+    assert _files(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exported", "nan.ckpt"]  # no temp folders left
+
+
+def test_parity_fails_on_non_finite_outputs(tmp_path, checkpoints):
+    out = tmp_path / "exported"
+    sidecar = export(str(checkpoints["window"]), str(out), resnet=False, verify=False)
+    policy, _ = load_policy_from_checkpoint(checkpoints["window"])
+    verify_policy(policy, str(out / "policy.onnx"), sidecar["state"])  # the real pair agrees
+    with torch.no_grad():
+        policy.actor.bias.fill_(float("nan"))
+    with pytest.raises(ParityError, match="non-finite"):
+        verify_policy(policy, str(out / "policy.onnx"), sidecar["state"])
+
+
+def test_export_replaces_a_previous_export_but_refuses_other_folders(tmp_path, checkpoints):
+    out = tmp_path / "exported"
+    export(str(checkpoints["stream"]), str(out), resnet=False, verify=False)
+    (out / "edge_sim.json").write_text("{}")  # the user's own file beside the export
+    (out / "detector.onnx").write_bytes(b"stale")  # a model file the new export does not write
+    sidecar = export(str(checkpoints["window"]), str(out), resnet=False, verify=False)
+    assert json.loads((out / "gmn_model.json").read_text())["model_config"]["memory_mode"] == "window"
+    assert sidecar["model_config"]["memory_mode"] == "window"
+    assert sorted(p.name for p in out.iterdir()) == ["edge_sim.json", "gmn_model.json", "policy.onnx"]
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="neither empty nor a `gmn export` folder"):
+        export(str(checkpoints["stream"]), str(home), resnet=False, verify=False)
+    assert _files(home) == {"notes.txt": b"mine"}
