@@ -6,6 +6,11 @@ Each row builds the policy of a config, steps ``num_envs`` in-process envs for `
 steps, replays the rollout with backprop through time and steps Adam — exactly one training step of
 `gmn fit` — and reports the median over ``--iters`` iterations (after one warm-up). The paper rows
 use fewer envs and shorter rollouts than training would (CPU time), which the table states.
+
+Old and new side by side, in one run and interleaved iteration by iteration: ``old`` replays the
+rollout as the literal step loop (``forward_sequence_steps``) and reads every observation from
+HDF5 (``env.obs_source='hdf5'``); ``new`` runs the encoder over all L·B steps at once
+(``forward_sequence``) and reads the in-memory observation table.
 """
 
 from __future__ import annotations
@@ -21,39 +26,59 @@ import yaml
 from gmn.models.build import build_policy
 from gmn.models.config import ModelConfig
 from gmn.rl import update as upd
+from gmn.rl.losses import a2c_loss
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
 from gmn.train.config import AlgoConfig
 
 
-def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int) -> dict:
-    policy = build_policy(config)
-    envs = make_vector_env({"data_dir": data_dir, "split": "train", "max_steps": 30}, num_envs, seed=0)
-    col = RolloutCollector(envs, policy, steps, "cpu", seed=0)
-    algo = AlgoConfig(num_envs=num_envs, rollout_steps=steps)
-    opt = torch.optim.Adam(policy.parameters(), lr=1e-4)
-    times, t_roll, t_upd = [], [], []
-    for i in range(iters + 1):
+class _Runner:
+    """One config's policy, envs and optimiser; ``old`` = step-loop replay + HDF5 reads."""
+
+    def __init__(self, config: ModelConfig, data_dir: str, num_envs: int, steps: int, old: bool) -> None:
+        torch.manual_seed(0)
+        self.policy = build_policy(config)
+        kw = {"data_dir": data_dir, "split": "train", "max_steps": 30, "obs_source": "hdf5" if old else "memory"}
+        self.envs = make_vector_env(kw, num_envs, seed=0)
+        self.col = RolloutCollector(self.envs, self.policy, steps, "cpu", seed=0)
+        self.algo = AlgoConfig(num_envs=num_envs, rollout_steps=steps)
+        self.opt = torch.optim.Adam(self.policy.parameters(), lr=1e-4)
+        self.replay = self.policy.forward_sequence_steps if old else self.policy.forward_sequence
+        self.per = num_envs * steps
+        self.times, self.t_roll, self.t_upd = [], [], []
+
+    def iteration(self, record: bool) -> None:
         t0 = time.perf_counter()
-        storage, next_value, next_done, _ = col.collect()
+        st, next_value, next_done, _ = self.col.collect()
         t1 = time.perf_counter()
-        adv, ret = upd.advantages(storage, next_value, next_done, algo)
-        terms, _ = upd.a2c_step(policy, storage, adv, ret, algo)
-        opt.zero_grad()
+        adv, ret = upd.advantages(st, next_value, next_done, self.algo)
+        logits, values, _ = self.replay(st.obs, st.actions, st.dones, st.state0)
+        terms = a2c_loss(logits, values, st.actions, adv, ret, self.algo.entropy_coef, self.algo.value_coef)
+        self.opt.zero_grad()
         terms.loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), 100.0)
-        opt.step()
+        torch.nn.utils.clip_grad_norm_(self.policy.parameters(), 100.0)
+        self.opt.step()
         t2 = time.perf_counter()
-        if i:  # the first iteration warms up allocators and caches
-            times.append(t2 - t0)
-            t_roll.append(t1 - t0)
-            t_upd.append(t2 - t1)
-    envs.close()
-    per = num_envs * steps
-    return {"name": name, "envs": num_envs, "steps": steps,
-            "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
-            "sps": per / statistics.median(times), "rollout_sps": per / statistics.median(t_roll),
-            "update_s": statistics.median(t_upd)}
+        if record:  # the first iteration warms up allocators and caches
+            self.times.append(t2 - t0)
+            self.t_roll.append(t1 - t0)
+            self.t_upd.append(t2 - t1)
+
+    def row(self, name: str) -> dict:
+        self.envs.close()
+        return {"name": name, "params_M": sum(p.numel() for p in self.policy.parameters()) / 1e6,
+                "sps": self.per / statistics.median(self.times), "rollout_sps": self.per / statistics.median(self.t_roll),
+                "update_s": statistics.median(self.t_upd)}
+
+
+def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int) -> list[dict]:
+    """Old and new training step of one config, alternating iterations so load drifts hit both."""
+    runners = {"old": _Runner(config, data_dir, num_envs, steps, old=True),
+               "new": _Runner(config, data_dir, num_envs, steps, old=False)}
+    for i in range(iters + 1):
+        for r in runners.values():
+            r.iteration(record=i > 0)
+    return [r.row(f"{name}, {tag}") for tag, r in runners.items()]
 
 
 def main() -> None:
@@ -65,12 +90,13 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     qs = yaml.safe_load(open("configs/quickstart.yaml"))["model"]
-    rows = [bench("quickstart (A2C, 16 envs × 16 steps)", ModelConfig(**qs["config"]), args.data_dir,
-                  qs["algo"]["num_envs"], qs["algo"]["rollout_steps"], args.iters)]
+    a = qs["algo"]
+    rows = bench(f"quickstart ({a['num_envs']} envs × {a['rollout_steps']} steps)", ModelConfig(**qs["config"]),
+                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters)
     if not args.skip_paper:
         for seq, mode in [("mamba", "window"), ("mamba", "stream"), ("transformer", "window")]:
             cfg = ModelConfig(sequence_model=seq, memory_mode=mode)  # paper size: d 256, T 35, LSTM 2×512
-            rows.append(bench(f"paper {seq} {mode} (4 envs × 8 steps)", cfg, args.data_dir, 4, 8, max(1, args.iters - 1)))
+            rows += bench(f"paper {seq} {mode} (4 envs × 8 steps)", cfg, args.data_dir, 4, 8, max(1, args.iters - 1))
     load = os.getloadavg()[0]
     print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load:.2f}, CPU, data {args.data_dir}\n")
     print("| config | params (M) | env steps/s (rollout + update) | rollout only (steps/s) | update (s) |")

@@ -78,6 +78,9 @@ class ObjectNavEnv(gym.Env):
             between episodes (``envs.set_attr("start_max_distance", k)``).
         render_mode: ``rgb_array`` (the frame from ``images.hdf5``, else a top-down map) or None.
         max_open_scenes: HDF5 files of at most this many scenes stay open (memory, file handles).
+        obs_source: ``memory`` (default): each scene's observations are read once into a per-process
+            table (``OfflineScene.preload``), a step is an array lookup; ``hdf5``: one HDF5 read per
+            step (no preload; for scenes too large to hold in memory).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -98,11 +101,15 @@ class ObjectNavEnv(gym.Env):
         start_max_distance: int | None = None,
         render_mode: str | None = None,
         max_open_scenes: int = 4,
+        obs_source: str = "memory",
     ):
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
         if max_steps is not None and int(max_steps) < 1:
             raise ValueError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
+        if obs_source not in ("memory", "hdf5"):
+            raise ValueError(f"obs_source must be 'memory' or 'hdf5', got {obs_source!r}")
+        self.obs_source = obs_source
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.data_dir = Path(data_dir)
@@ -271,8 +278,13 @@ class ObjectNavEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, self._info()
 
     def _observation(self) -> dict[str, np.ndarray]:
-        # Fresh copies of the in-memory table's rows (gymnasium: callers keep what they are given).
-        resnet, feats, boxes, scores = self._scene.observation_at(self._state)
+        if self.obs_source == "hdf5":
+            key = self._scene.states[self._state]
+            resnet = self._scene.resnet(key)
+            feats, boxes, scores = self._scene.detections(key)
+        else:
+            # Fresh copies of the in-memory table's rows (gymnasium: callers keep what they are given).
+            resnet, feats, boxes, scores = self._scene.observation_at(self._state)
         return {
             "resnet": resnet.copy(),  # (512, 7, 7)
             "det_features": feats.copy(),  # (N, 256)

@@ -27,7 +27,7 @@ from gmn.models.config import ModelConfig
 from gmn.models.fusion import Fusion, TargetAttention
 from gmn.models.spatial import SpatialGraph
 from gmn.models.state import PolicyState, field_shapes
-from gmn.models.temporal import TemporalScan
+from gmn.models.temporal import TemporalScan, push
 from gmn.observation import DET_FEATURE_DIM, RESNET_SHAPE
 
 OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
@@ -76,7 +76,9 @@ def validate_obs(obs: dict[str, Tensor], num_nodes: int, lead: int = 1) -> None:
         else:
             if not x.dtype.is_floating_point:
                 raise ValueError(f"obs[{key!r}]: expected a floating tensor (float32), got {x.dtype}")
-            if not torch.isfinite(x).all():
+            # One reduction instead of an elementwise test (the update checks L·B observations):
+            # any NaN/inf makes the sum non-finite; a finite sum that overflowed is checked fully.
+            if not torch.isfinite(x.sum()) and not torch.isfinite(x).all():
                 raise ValueError(f"obs[{key!r}]: contains NaN or inf")
 
 
@@ -168,15 +170,78 @@ class GraphMambaNavPolicy(nn.Module):
         if not torch.isfinite(dones.float()).all():
             raise ValueError("dones: contains NaN or inf")
         self.validate_state(state0, batch)
+        # Encoder over all L·B steps at once (cleanrl's ppo_atari_lstm, habitat-baselines): only the
+        # parts that read the recurrent state — the temporal scan's memory and the LSTM — loop over t.
+        keep = 1.0 - dones.to(state0.lstm_h.dtype)  # (L, B): state × (1 − done[t]) before step t
+        flat = {k: obs_seq[k].reshape(length * batch, *obs_seq[k].shape[2:]) for k in OBS_KEYS}  # (L·B, ...)
+        one_hot = F.one_hot(actions, self.config.num_actions).to(state0.prev_action.dtype)  # (L, B, A)
+        prev = torch.cat([state0.prev_action.unsqueeze(0), one_hot[:-1]], 0) * keep.unsqueeze(-1)  # (L, B, A)
+        memory, valid, conv, ssm = state0.memory, state0.memory_valid, state0.scan_conv, state0.scan_ssm
+        attended = None
+        if self.config.graph:
+            target = flat["target"]
+            x = self.spatial(self.text_embeddings, flat["det_features"], flat["det_boxes"], flat["det_scores"], target)
+            x = x.view(length, batch, *x.shape[1:])  # X_t for every step: (L, B, N, d)
+            memory, valid, conv, ssm, read, read_valid = self._temporal_sequence(x, keep, memory, valid, conv, ssm)
+            attended = self.attention(self.text_embeddings.index_select(0, target), read, read_valid)  # (L·B, N, d)
+        z = self.fusion(flat["resnet"], prev.reshape(length * batch, -1), attended).view(length, batch, -1)  # (L, B, 3136)
+        h = state0.lstm_h.transpose(0, 1)  # (layers, B, H)
+        c = state0.lstm_c.transpose(0, 1)
+        outs = []
+        for t in range(length):
+            k = keep[t].view(1, batch, 1)
+            out, (h, c) = self.lstm(z[t:t + 1], (h * k, c * k))  # out (1, B, H)
+            outs.append(out)
+        out = torch.cat(outs, 0)  # (L, B, H)
+        logits = self.actor(out)  # (L, B, A)
+        values = self.critic(out).squeeze(-1)  # (L, B)
+        final = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, one_hot[-1])
+        return logits, values, final
+
+    def forward_sequence_steps(
+        self, obs_seq: dict[str, Tensor], actions: Tensor, dones: Tensor, state0: PolicyState
+    ) -> tuple[Tensor, Tensor, PolicyState]:
+        """``forward_sequence`` as the literal loop of reset, ``step``, ``with_action`` (the
+        reference it is tested against, and the old training replay in scripts/bench_train.py)."""
+        validate_obs(obs_seq, self.num_nodes, lead=2)
+        self.validate_state(state0, obs_seq["target"].shape[1])
         state = state0
         logits, values = [], []
-        for t in range(length):
+        for t in range(obs_seq["target"].shape[0]):
             state = state.reset(dones[t])
             logit_t, value_t, state = self.step({k: obs_seq[k][t] for k in OBS_KEYS}, state)
             state = state.with_action(actions[t])
             logits.append(logit_t)
             values.append(value_t)
         return torch.stack(logits), torch.stack(values), state
+
+    def _temporal_sequence(self, x: Tensor, keep: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
+        """The temporal scan over a rollout: x (L, B, N, d), keep (L, B). Returns the final
+        (memory, valid, conv, ssm) and what the attention reads at every step, flattened to
+        (L·B, N, T, d) and (L·B, T). ``window`` pushes in the loop and rescans every step's window
+        in one batched scan afterwards (the windows are independent given the memory)."""
+        length, batch = keep.shape
+        temporal = self.temporal
+        batched_window = temporal.config.temporal_scan and temporal.config.memory_mode == "window"
+        reads, valids = [], []
+        for t in range(length):
+            k = keep[t]
+            memory = memory * k.view(batch, 1, 1, 1)
+            valid = valid * k.view(batch, 1)
+            conv = conv * k.view(batch, *([1] * (conv.dim() - 1)))
+            ssm = ssm * k.view(batch, *([1] * (ssm.dim() - 1)))
+            if batched_window:
+                memory, valid = push(memory, valid, x[t])
+                read = memory
+            else:
+                read, memory, valid, conv, ssm = temporal(x[t], memory, valid, conv, ssm)
+            reads.append(read)
+            valids.append(valid)
+        read = torch.stack(reads).flatten(0, 1)  # (L·B, N, T, d)
+        read_valid = torch.stack(valids).flatten(0, 1)  # (L·B, T)
+        if batched_window:
+            read = temporal.scan(read, read_valid)
+        return memory, valid, conv, ssm, read, read_valid
 
     # -- convenience for rollouts / evaluation ----------------------------------------------------
     def act(self, obs: dict[str, Tensor], state: PolicyState, deterministic: bool = False,

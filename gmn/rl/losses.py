@@ -71,3 +71,28 @@ def ppo_loss(
         approx_kl = ((ratio - 1) - log_ratio).mean()
         clip_fraction = ((ratio - 1).abs() > clip).float().mean()
     return LossTerms(policy + value_coef * value - entropy_coef * entropy, policy, value, entropy, approx_kl, clip_fraction)
+
+
+def imitation_loss(logits: torch.Tensor, expert: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of the policy against the shortest-path expert's action: logits (S, E, A),
+    expert (S, E) int64 -> scalar mean. DAgger's loss (Ross et al. 2011) on the visited states."""
+    return torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]).float(), expert.reshape(-1))
+
+
+def dagger_loss(
+    logits: torch.Tensor,  # (S, E, A)
+    values: torch.Tensor,  # (S, E)
+    expert: torch.Tensor,  # (S, E) int64, the expert's action at each visited state
+    returns: torch.Tensor,  # (S, E)
+    imitation_coef: float,
+    value_coef: float,
+) -> LossTerms:
+    """DAgger with a critic kept on the side: c_i·CE(π, expert) + c_v·½(R−V)².
+
+    The critic does not act; it is trained on the behaviour's returns so that an RL fine-tune (or
+    the auxiliary-loss mode of a2c/ppo) starts from a fitted value. ``policy`` holds the CE term."""
+    ce = imitation_loss(logits, expert)
+    value = 0.5 * ((returns.detach() - values) ** 2).mean()
+    entropy = Categorical(logits=logits).entropy().mean().detach()
+    zero = torch.zeros((), device=logits.device)
+    return LossTerms(imitation_coef * ce + value_coef * value, ce, value, entropy, zero, zero)

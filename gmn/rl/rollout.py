@@ -34,18 +34,29 @@ class RolloutCollector:
         self.envs, self.policy, self.device = envs, policy, device
         self.num_envs = envs.num_envs
         self.storage = RolloutStorage(num_steps, self.num_envs, _obs_spec(envs.single_observation_space), device)
-        obs, _ = envs.reset(seed=seed)
+        obs, infos = envs.reset(seed=seed)
         self.next_obs = self._to_tensors(obs)
+        self.next_expert = self._expert(infos)
         self.next_done = torch.ones(self.num_envs, device=device)  # every env starts an episode
         self.state = policy.initial_state(self.num_envs, device=device)
         self.generator = torch.Generator(device="cpu").manual_seed(seed)
+
+    def _expert(self, infos: dict[str, Any]) -> torch.Tensor:
+        """(E,) the shortest-path expert's action at each env's current observation (-1: none given)."""
+        if "expert_action" not in infos:
+            return torch.full((self.num_envs,), -1, dtype=torch.long, device=self.device)
+        return torch.as_tensor(np.asarray(infos["expert_action"], dtype=np.int64), device=self.device)
 
     def _to_tensors(self, obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
         return {k: torch.as_tensor(np.asarray(v), device=self.device) for k, v in obs.items()}
 
     @torch.no_grad()
-    def collect(self) -> tuple[RolloutStorage, torch.Tensor, torch.Tensor, list[dict[str, Any]]]:
-        """One rollout. Returns (storage, next_value (E,), next_done (E,), finished episode infos)."""
+    def collect(self, expert_mix: float = 0.0) -> tuple[RolloutStorage, torch.Tensor, torch.Tensor, list[dict[str, Any]]]:
+        """One rollout. Returns (storage, next_value (E,), next_done (E,), finished episode infos).
+
+        ``expert_mix`` β (DAgger): each env at each step takes the expert's action with probability β,
+        else the policy's sample; the expert's action at every visited state is stored either way.
+        """
         st = self.storage
         st.state0 = self.state
         state = self.state
@@ -56,12 +67,17 @@ class RolloutCollector:
             logits, value, state = self.policy.step(obs_t, state)
             probs = torch.softmax(logits.float().cpu(), dim=-1)
             action = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)  # (E,)
+            expert_t = self.next_expert
+            if expert_mix > 0.0:
+                use = (torch.rand(self.num_envs, generator=self.generator) < expert_mix) & (expert_t.cpu() >= 0)
+                action = torch.where(use, expert_t.cpu(), action)
             logp = Categorical(probs=probs).log_prob(action)
             action = action.to(self.device)
             state = state.with_action(action)
             obs, reward, terminated, truncated, infos = self.envs.step(action.cpu().numpy())
             st.insert(t, obs_t, done_t, action, logp.to(self.device), value,
-                      torch.as_tensor(reward, dtype=torch.float32, device=self.device))
+                      torch.as_tensor(reward, dtype=torch.float32, device=self.device), expert_t)
+            self.next_expert = self._expert(infos)
             self.next_obs = self._to_tensors(obs)
             self.next_done = torch.as_tensor(np.logical_or(terminated, truncated), dtype=torch.float32, device=self.device)
             episodes.extend(finished_episodes(infos))

@@ -32,10 +32,12 @@ class RolloutStorage:
         self.values = torch.zeros((s, e), device=device)
         self.rewards = torch.zeros((s, e), device=device)
         self.dones = torch.zeros((s, e), device=device)  # 1: obs[t] starts a new episode
+        self.expert = torch.zeros((s, e), dtype=torch.long, device=device)  # the expert's action at obs[t]
         self.state0: Any = None
 
     def insert(self, t: int, obs: dict[str, torch.Tensor], done: torch.Tensor, action: torch.Tensor,
-               logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor) -> None:
+               logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor,
+               expert: torch.Tensor | None = None) -> None:
         for k, v in obs.items():
             self.obs[k][t] = v
         self.dones[t] = done
@@ -43,6 +45,8 @@ class RolloutStorage:
         self.logp[t] = logp
         self.values[t] = value
         self.rewards[t] = reward
+        if expert is not None:
+            self.expert[t] = expert
 
     def env_slice(self, envs: torch.Tensor) -> dict[str, Any]:
         """The rollout of a subset of environments, sequences kept whole (for PPO minibatches)."""
@@ -52,5 +56,6 @@ class RolloutStorage:
             "logp": self.logp[:, envs],
             "values": self.values[:, envs],
             "dones": self.dones[:, envs],
+            "expert": self.expert[:, envs],
             "state0": type(self.state0)(*(x[envs] for x in self.state0)),
         }

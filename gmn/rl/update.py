@@ -11,7 +11,7 @@ from typing import Iterator
 import torch
 
 from gmn.rl.gae import gae
-from gmn.rl.losses import LossTerms, a2c_loss, ppo_loss
+from gmn.rl.losses import LossTerms, a2c_loss, dagger_loss, imitation_loss, ppo_loss
 from gmn.rl.storage import RolloutStorage
 from gmn.train.config import AlgoConfig
 
@@ -30,10 +30,28 @@ def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tens
     """
     logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
     terms = a2c_loss(logits, values, storage.actions, adv, ret, algo.entropy_coef, algo.value_coef)
+    terms = _with_imitation(terms, logits, storage.expert, algo)
     with torch.no_grad():
         logp = torch.log_softmax(logits.float(), -1).gather(-1, storage.actions.unsqueeze(-1)).squeeze(-1)
         err = (logp - storage.logp).abs().max()
     return terms, err
+
+
+def _with_imitation(terms: LossTerms, logits: torch.Tensor, expert: torch.Tensor, algo: AlgoConfig) -> LossTerms:
+    """a2c/ppo with ``imitation_coef`` > 0: the expert-action cross-entropy as an auxiliary loss."""
+    if algo.imitation_coef <= 0.0:
+        return terms
+    return terms._replace(loss=terms.loss + algo.imitation_coef * imitation_loss(logits, expert))
+
+
+def dagger_step(policy, storage: RolloutStorage, ret: torch.Tensor, algo: AlgoConfig) -> tuple[LossTerms, torch.Tensor]:
+    """Replay the rollout and return (DAgger loss terms, agreement): the fraction of visited states
+    where the policy's argmax is the expert's action (the greedy policy's imitation accuracy)."""
+    logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
+    terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef)
+    with torch.no_grad():
+        agreement = (logits.argmax(-1) == storage.expert).float().mean()
+    return terms, agreement
 
 
 def ppo_minibatches(storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tensor, algo: AlgoConfig,
@@ -49,5 +67,6 @@ def ppo_minibatches(storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tenso
 
 def ppo_step(policy, mb: dict, algo: AlgoConfig) -> LossTerms:
     logits, values, _ = policy.forward_sequence(mb["obs"], mb["actions"], mb["dones"], mb["state0"])
-    return ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
-                    algo.ppo_clip, algo.entropy_coef, algo.value_coef)
+    terms = ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
+                     algo.ppo_clip, algo.entropy_coef, algo.value_coef)
+    return _with_imitation(terms, logits, mb["expert"], algo)

@@ -10,8 +10,9 @@ from typing import Literal, Optional
 class AlgoConfig:
     """The RL algorithm. Defaults are the paper's A3C recipe (SPEC §2), run synchronously (A2C)."""
 
-    algorithm: Literal["a2c", "ppo"] = "a2c"
-    """'a2c' (paper recipe, one update per rollout) or 'ppo' (clipped, epochs, minibatches by env)."""
+    algorithm: Literal["a2c", "ppo", "dagger"] = "a2c"
+    """'a2c' (paper recipe, one update per rollout), 'ppo' (clipped, epochs, minibatches by env) or
+    'dagger' (imitation of the shortest-path expert on the states the mixed policy visits)."""
     num_envs: int = 8
     """Environments per rank, stepped together; the policy is batched over them."""
     rollout_steps: int = 50
@@ -36,12 +37,35 @@ class AlgoConfig:
     """PPO: minibatches per epoch, drawn by environment so sequences stay whole."""
     ppo_clip: float = 0.2
     """PPO: ratio clip."""
+    imitation_coef: float = 0.0
+    """Weight of the expert-action cross-entropy: dagger's loss (use 1.0); with a2c/ppo an
+    auxiliary loss (0: off, the paper recipe)."""
+    expert_mix_start: float = 1.0
+    """dagger: β at the start, the probability that an env takes the expert's action at a step."""
+    expert_mix_end: float = 0.0
+    """dagger: β after ``expert_mix_steps`` env steps (linear decay in between)."""
+    expert_mix_steps: int = 30_000
+    """dagger: env steps over which β decays from ``expert_mix_start`` to ``expert_mix_end``."""
     seed: int = 0
     """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
 
+    def expert_mix(self, env_steps: int) -> float:
+        """β at ``env_steps`` (0 unless algorithm is 'dagger')."""
+        if self.algorithm != "dagger":
+            return 0.0
+        frac = min(1.0, env_steps / max(1, self.expert_mix_steps))
+        return self.expert_mix_start + frac * (self.expert_mix_end - self.expert_mix_start)
+
     def __post_init__(self) -> None:
-        if self.algorithm not in ("a2c", "ppo"):
-            raise ValueError(f"algo.algorithm={self.algorithm!r}: expected 'a2c' or 'ppo'")
+        if self.algorithm not in ("a2c", "ppo", "dagger"):
+            raise ValueError(f"algo.algorithm={self.algorithm!r}: expected 'a2c', 'ppo' or 'dagger'")
+        if self.algorithm == "dagger" and not self.imitation_coef > 0:
+            raise ValueError(f"algo.imitation_coef={self.imitation_coef!r}: expected > 0 with algorithm 'dagger'")
+        for name in ("expert_mix_start", "expert_mix_end"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected a probability in [0, 1]")
+        if self.imitation_coef < 0:
+            raise ValueError(f"algo.imitation_coef={self.imitation_coef!r}: expected >= 0")
         for name in ("num_envs", "rollout_steps", "total_env_steps", "ppo_epochs", "ppo_minibatches"):
             if getattr(self, name) < 1:
                 raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected an integer >= 1")

@@ -160,13 +160,19 @@ class NavigationModule(L.LightningModule):
     def training_step(self, batch: Any, batch_idx: int) -> None:
         opt = self.optimizers()
         self.policy.eval()  # no dropout anywhere, but keep rollout and replay in one mode
-        storage, next_value, next_done, episodes = self.collector.collect()
+        beta = self.algo.expert_mix(self.env_steps)
+        storage, next_value, next_done, episodes = self.collector.collect(expert_mix=beta)
         adv, ret = upd.advantages(storage, next_value, next_done, self.algo)
         steps = storage.num_steps * storage.num_envs * self.world_size
         self.env_steps += steps
         self.updates += 1
 
-        if self.algo.algorithm == "a2c":
+        if self.algo.algorithm == "dagger":
+            terms, agreement = upd.dagger_step(self.policy, storage, ret, self.algo)
+            grad_norm = self._optimise(opt, terms.loss)
+            self.log("train/expert_mix", beta, on_step=True)
+            self.log("train/expert_agreement", agreement, on_step=True)
+        elif self.algo.algorithm == "a2c":
             terms, replay_err = upd.a2c_step(self.policy, storage, adv, ret, self.algo)
             grad_norm = self._optimise(opt, terms.loss)
             self.log("train/replay_logp_error", replay_err, on_step=True)

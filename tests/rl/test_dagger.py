@@ -1,0 +1,97 @@
+"""DAgger: the shortest-path expert's labels, the β schedule, expert-mixed rollouts, the loss."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from gmn.envs.objectnav import ObjectNavEnv, candidate_starts, candidate_targets
+from gmn.models.build import build_policy
+from gmn.models.config import ModelConfig
+from gmn.observation import DONE
+from gmn.rl import update as upd
+from gmn.rl.losses import dagger_loss
+from gmn.rl.rollout import RolloutCollector
+from gmn.rl.vec_env import make_vector_env
+from gmn.train.config import AlgoConfig
+
+TINY = dict(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream", attention_heads=2,
+            d_state=4, expand=1, visual_channels=8, action_embedding=4, fusion_channels=4, lstm_hidden=32, lstm_layers=1)
+
+
+def test_expert_actions_follow_a_shortest_path_then_done(tiny_bench):
+    env = ObjectNavEnv(str(tiny_bench), split="train")
+    scene = env.scenes[env.scene_names[0]]
+    for target in candidate_targets(scene)[:3]:
+        d = scene.distances(target)
+        expert = scene.expert_actions(target)
+        table = scene.transition_table
+        assert np.all(expert[d == 0] == DONE)
+        moving = d > 0
+        # Every expert move from a reachable non-goal state gets one action closer.
+        assert np.all(d[table[np.flatnonzero(moving), expert[moving]]] == d[moving] - 1)
+        start = int(candidate_starts(scene, target)[0])
+        obs, info = env.reset(options={"episode": {"scene": scene.name, "target": target, "start": scene.states[start]}})
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(info["expert_action"])
+            done = term or trunc
+        assert info["success"] and info["steps"] == int(d[start]) + 1  # d moves, then Done
+
+
+def test_expert_mix_schedule():
+    algo = AlgoConfig(algorithm="dagger", imitation_coef=1.0, expert_mix_start=1.0, expert_mix_end=0.2, expert_mix_steps=100)
+    assert algo.expert_mix(0) == 1.0 and algo.expert_mix(50) == pytest.approx(0.6) and algo.expert_mix(10**6) == pytest.approx(0.2)
+    assert AlgoConfig().expert_mix(0) == 0.0  # a2c: never mixed
+    with pytest.raises(ValueError, match="imitation_coef"):
+        AlgoConfig(algorithm="dagger")
+    with pytest.raises(ValueError, match="expert_mix_end"):
+        AlgoConfig(algorithm="dagger", imitation_coef=1.0, expert_mix_end=1.5)
+
+
+def test_rollout_with_full_expert_mix_takes_the_expert_actions(tiny_bench):
+    policy = build_policy(ModelConfig(**TINY)).eval()
+    envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
+    try:
+        col = RolloutCollector(envs, policy, 10, "cpu", seed=0)
+        st, _, _, episodes = col.collect(expert_mix=1.0)
+        assert torch.equal(st.actions, st.expert)
+        assert episodes and all(e["success"] for e in episodes)  # the expert always succeeds
+        st, _, _, _ = col.collect(expert_mix=0.0)  # the policy's own samples; labels still stored
+        assert (st.expert >= 0).all() and (st.expert < 6).all()
+    finally:
+        envs.close()
+
+
+def test_dagger_update_fits_the_expert(tiny_bench):
+    """DAgger updates on one fixed rollout lower the CE and raise the greedy agreement with the expert."""
+    torch.manual_seed(0)
+    policy = build_policy(ModelConfig(**TINY)).eval()
+    envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
+    try:
+        col = RolloutCollector(envs, policy, 12, "cpu", seed=0)
+        st, next_value, next_done, _ = col.collect(expert_mix=1.0)
+    finally:
+        envs.close()
+    algo = AlgoConfig(algorithm="dagger", imitation_coef=1.0, num_envs=2, rollout_steps=12)
+    _, ret = upd.advantages(st, next_value, next_done, algo)
+    opt = torch.optim.Adam(policy.parameters(), lr=1e-2)
+    first, first_agreement = upd.dagger_step(policy, st, ret, algo)
+    for _ in range(60):
+        terms, agreement = upd.dagger_step(policy, st, ret, algo)
+        opt.zero_grad()
+        terms.loss.backward()
+        opt.step()
+    # Not to zero: where the target is out of view the expert's turn direction is not in the frame.
+    assert terms.policy < 0.8 * first.policy and agreement > first_agreement + 0.15
+
+
+def test_dagger_loss_is_the_expert_cross_entropy():
+    logits = torch.randn(3, 2, 6)
+    expert = torch.randint(0, 6, (3, 2))
+    values, returns = torch.zeros(3, 2), torch.ones(3, 2)
+    terms = dagger_loss(logits, values, expert, returns, imitation_coef=2.0, value_coef=0.5)
+    ce = torch.nn.functional.cross_entropy(logits.reshape(-1, 6), expert.reshape(-1))
+    torch.testing.assert_close(terms.policy, ce)
+    torch.testing.assert_close(terms.loss, 2.0 * ce + 0.5 * 0.5)
