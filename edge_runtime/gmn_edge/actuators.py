@@ -10,7 +10,8 @@
 A command (see ``command``) is ``{"step", "action", "action_index", "primitive", "velocity",
 "time"}``; a stop is ``{"step", "action": "Stop", "primitive": {"type": "stop"}, "velocity": 0s,
 "reason", "time"}``. Every sink has ``send(cmd)``, ``stop(reason, step)`` and ``close()``;
-``stop`` is best effort and never raises (it is what runs while handling another fault).
+``stop`` is best effort and never raises (it is what runs while handling another fault); it
+returns, and ``stop_sent`` keeps, whether the stop went out.
 """
 
 from __future__ import annotations
@@ -38,7 +39,10 @@ def stop_command(reason: str, step: Optional[int] = None) -> dict:
 
 
 class Sink:
-    """Base of the sinks: ``stop`` built on ``send``, swallowing errors."""
+    """Base of the sinks: ``stop`` built on ``send``, swallowing errors; ``stop_sent`` says whether
+    the last stop went out (None: none tried yet), so nobody claims a stop that was not sent."""
+
+    stop_sent: Optional[bool] = None
 
     def send(self, cmd: dict) -> None:
         raise NotImplementedError
@@ -46,10 +50,11 @@ class Sink:
     def stop(self, reason: str, step: Optional[int] = None) -> bool:
         try:
             self.send(stop_command(reason, step))
-            return True
+            self.stop_sent = True
         except Exception as e:  # noqa: BLE001 - a stop must never raise while another fault is handled
             print(f"gmn-edge: could not send stop ({reason}): {e}", file=sys.stderr, flush=True)
-            return False
+            self.stop_sent = False
+        return self.stop_sent
 
     def close(self) -> None:
         pass
@@ -68,16 +73,39 @@ class StdoutSink(Sink):
 
 
 class UdpSink(Sink):
+    """One JSON command per datagram. The host is resolved once, at start (a name that does not
+    resolve is refused before anything runs), and the socket is connected, so an unroutable address
+    fails at start and a receiver that answers with ICMP "port unreachable" fails the next send."""
+
     def __init__(self, host: str, port: int) -> None:
-        self.address = (host, int(port))
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.settimeout(1.0)  # sendto on UDP does not block long, but never forever
+        self.url = f"udp://{host}:{port}"
+        try:
+            family, kind, proto, _, address = socket.getaddrinfo(host, int(port), type=socket.SOCK_DGRAM)[0]
+        except (socket.gaierror, UnicodeError, OverflowError) as e:
+            raise ValueError(f"--actuator {self.url}: cannot resolve host {host!r} ({e})") from None
+        self.address = address
+        self.sock = socket.socket(family, kind, proto)
+        self.sock.settimeout(1.0)  # send on UDP does not block long, but never forever
+        try:
+            self.sock.connect(address)  # no packet; fails now if there is no route to the host
+        except OSError as e:
+            self.sock.close()
+            raise ValueError(f"--actuator {self.url} ({address[0]}): cannot reach it ({e})") from None
 
     def send(self, cmd: dict) -> None:
         try:
-            self.sock.sendto(json.dumps(cmd).encode("utf-8"), self.address)
+            self.sock.send(json.dumps(cmd).encode("utf-8"))
         except OSError as e:
-            raise ActuatorFault(f"udp://{self.address[0]}:{self.address[1]}: {e}") from None
+            raise ActuatorFault(f"{self.url}: {e}") from None
+
+    def probe(self) -> None:
+        """Send a stop (reason ``start``) before the run: the robot holds still, and a sink that cannot
+        send is refused at start (ValueError) instead of failing on the first action."""
+        try:
+            self.send(stop_command("start"))
+        except ActuatorFault as e:
+            self.sock.close()
+            raise ValueError(f"--actuator {self.url}: the start-up stop could not be sent ({e})") from None
 
     def close(self) -> None:
         self.sock.close()
@@ -89,9 +117,15 @@ def open_sink(spec: str) -> Sink:
         return StdoutSink()
     if spec.startswith("udp://"):
         url = urlparse(spec)
-        if not url.hostname or url.port is None:
+        try:
+            port = url.port
+        except ValueError:
+            port = None
+        if not url.hostname or port is None:
             raise ValueError(f"--actuator {spec!r}: expected udp://HOST:PORT")
-        return UdpSink(url.hostname, url.port)
+        sink = UdpSink(url.hostname, port)
+        sink.probe()
+        return sink
     if spec == "ros2" or spec.startswith("ros2:"):
         from gmn_edge.ros2 import Ros2Sink  # optional: imports rclpy
 

@@ -15,6 +15,7 @@ Frames are returned as uint8 (H, W, 3) **RGB** (OpenCV decodes BGR; converted he
 from __future__ import annotations
 
 import queue
+import sys
 import threading
 import time
 from pathlib import Path
@@ -52,6 +53,7 @@ class FrameSource:
         self._lock = threading.Condition()
         self._error: Optional[str] = None
         self.frames_delivered = 0
+        self._warned_alpha = False
 
     # -- producer side (thread) ------------------------------------------------------------------
     def _frames(self):
@@ -59,7 +61,9 @@ class FrameSource:
 
         if self.kind == "folder":
             for f in self.files:
-                img = cv2.imread(str(f), cv2.IMREAD_COLOR)
+                # As stored: a grayscale or 16-bit file is not silently made colour / 8-bit (the model
+                # refuses it, naming the shape); an alpha channel is dropped (_to_rgb).
+                img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
                 if img is None:
                     raise IOError(f"cannot decode image {f}")
                 yield img
@@ -83,7 +87,7 @@ class FrameSource:
             for bgr in self._frames():
                 if self._stop.is_set():
                     return
-                rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                rgb = self._to_rgb(bgr)
                 if self.live:
                     with self._lock:
                         self._latest = (time.monotonic(), rgb)
@@ -103,10 +107,29 @@ class FrameSource:
                 with self._lock:
                     self._lock.notify_all()
             else:
-                try:
-                    self._queue.put(_END, timeout=1.0)
-                except queue.Full:
-                    pass
+                # The end marker waits for room like a frame: dropped, the consumer would report "no
+                # frame for N s" instead of the end of the stream (a slow loop, e.g. settle_s, fills it).
+                while not self._stop.is_set():
+                    try:
+                        self._queue.put(_END, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+
+    def _to_rgb(self, img: np.ndarray) -> np.ndarray:
+        """OpenCV's BGR (or BGRA: alpha dropped, said once) as RGB; other layouts pass unchanged, for the
+        model's frame check to refuse by name."""
+        import cv2
+
+        if img.ndim == 3 and img.shape[2] == 3:
+            return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        if img.ndim == 3 and img.shape[2] == 4:
+            if not self._warned_alpha:
+                self._warned_alpha = True
+                print(f"gmn-edge: warning: {self.kind} {self.spec} delivers frames with an alpha channel; "
+                      "it is dropped", file=sys.stderr, flush=True)
+            return cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+        return img
 
     # -- consumer side ---------------------------------------------------------------------------
     def open(self) -> "FrameSource":

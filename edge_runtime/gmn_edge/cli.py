@@ -6,19 +6,24 @@
     gmn-edge info --model DIR          # check the folder against its sidecar, print a summary
 
 Exit codes: 0 Done, 1 step limit, 2 refused at start, 3 camera, 4 model, 5 step overrun,
-6 actuator, 7 watchdog (docs/edge_runtime.md).
+6 actuator, 7 watchdog, 8 internal error, 128 + N signal N (SIGTERM, SIGINT, SIGHUP), each after
+sending Stop (docs/edge_runtime.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import traceback
+from contextlib import contextmanager
 from typing import Optional
 
 import numpy as np
 
-from gmn_edge.faults import EXIT_DONE, EXIT_REFUSED, EXIT_STEP_LIMIT, EdgeFault, ModelMismatch
+from gmn_edge.faults import (EXIT_DONE, EXIT_INTERNAL, EXIT_REFUSED, EXIT_STEP_LIMIT, EdgeFault, ModelMismatch,
+                             Terminated)
 
 
 def _err(msg: str) -> None:
@@ -75,52 +80,101 @@ def cmd_info(args) -> int:
     return 0
 
 
+@contextmanager
+def _signals_raise_terminated():
+    """SIGTERM (systemd, docker, ROS launch), SIGINT and SIGHUP raise ``Terminated`` in the main
+    thread, so every way out runs the loop's stop path. A second signal while stopping is ignored:
+    the stop must go out."""
+    fired: list[int] = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Terminated(signum)
+
+    previous = {}
+    for name in ("SIGTERM", "SIGINT", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread (embedded use): the caller handles its signals
+            pass
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def cmd_run(args) -> int:
     from gmn_edge.actuators import open_sink
-    from gmn_edge.loop import CameraSource, LoopConfig, Watchdog, run_episode
+    from gmn_edge.loop import CameraSource, LoopConfig, Watchdog, run_episode, stop_report
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
 
-    # Everything that can be wrong with the set-up is checked before the robot is sent anything.
-    try:
-        if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
-            raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
-        motion = MotionState(MotionConfig.from_file(args.motion))
-        model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector)
-        target = model.target_index(args.target)
-        frames = _open_camera(args.camera)
-        sink = open_sink(args.actuator)
-    except (ModelMismatch, ValueError) as e:
-        _err(f"refused to start: {e}")
-        return EXIT_REFUSED
-    config = LoopConfig(max_steps=args.max_steps, step_budget_s=args.step_budget_ms / 1e3,
-                        frame_timeout_s=args.frame_timeout_s)
-    hard = args.watchdog_s if args.watchdog_s is not None else config.step_budget_s + config.frame_timeout_s + 5.0
-    hard += motion.config.settle_s
-    watchdog = Watchdog(hard, sink).start()
-    _err(f"model {args.model} ({model.sidecar['model_config'].get('memory_mode')}), target {args.target} "
-         f"(index {target}), camera {args.camera}, actuator {args.actuator}")
-    try:
-        frames.open()
-        result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions, model.done_action,
-                             motion, config, watchdog=watchdog, log=None if args.quiet else _err,
-                             rng=np.random.default_rng(args.seed) if args.sample else None)
-    except EdgeFault as fault:
-        _err(f"{fault.kind} fault: {fault}; robot stopped, exiting ({fault.exit_code})")
-        return fault.exit_code
-    except KeyboardInterrupt:  # run_episode has already sent the stop
-        _err("interrupted; robot stopped")
-        return 130
-    finally:
-        watchdog.close()
-        frames.close()
-        sink.close()
-    mean_ms = 1e3 * sum(result.compute_s) / max(1, len(result.compute_s))
-    if result.outcome == "done":
-        _err(f"Done after {result.steps} steps (mean perception + policy {mean_ms:.1f} ms); robot stopped")
-        return EXIT_DONE
-    _err(f"step limit {config.max_steps} reached without Done (mean {mean_ms:.1f} ms); robot stopped")
-    return EXIT_STEP_LIMIT
+    sink = frames = watchdog = None
+    with _signals_raise_terminated():
+        try:
+            # Everything that can be wrong with the set-up is checked before the robot is sent anything.
+            try:
+                if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
+                    raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
+                motion = MotionState(MotionConfig.from_file(args.motion))
+                model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err)
+                target = model.target_index(args.target)
+                frames = _open_camera(args.camera)
+                sink = open_sink(args.actuator)
+            except (ModelMismatch, ValueError) as e:
+                _err(f"refused to start: {e}")
+                return EXIT_REFUSED
+            config = LoopConfig(max_steps=args.max_steps, step_budget_s=args.step_budget_ms / 1e3,
+                                frame_timeout_s=args.frame_timeout_s)
+            hard = args.watchdog_s if args.watchdog_s is not None else config.step_budget_s + config.frame_timeout_s + 5.0
+            hard += motion.config.settle_s
+            watchdog = Watchdog(hard, sink).start()
+            _err(f"model {args.model} ({model.sidecar['model_config'].get('memory_mode')}), target {args.target} "
+                 f"(index {target}), camera {args.camera}, actuator {args.actuator}")
+            try:
+                frames.open()
+                result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions,
+                                     model.done_action, motion, config, watchdog=watchdog,
+                                     log=None if args.quiet else _err,
+                                     rng=np.random.default_rng(args.seed) if args.sample else None)
+            except EdgeFault as fault:
+                _err(f"{fault.kind} fault: {fault}; {stop_report(getattr(fault, 'stop_sent', None))}, "
+                     f"exiting ({fault.exit_code})")
+                return fault.exit_code
+            except KeyboardInterrupt as e:  # raised by something other than our SIGINT handler
+                _err(f"interrupted; {stop_report(getattr(e, 'stop_sent', None))}, exiting (130)")
+                return 130
+            except Exception as e:  # noqa: BLE001 - a bug: the loop has sent the stop; say so and exit
+                traceback.print_exc()
+                _err(f"internal error {type(e).__name__}: {e}; {stop_report(getattr(e, 'stop_sent', None))}, "
+                     f"exiting ({EXIT_INTERNAL})")
+                return EXIT_INTERNAL
+            mean_ms = 1e3 * sum(result.compute_s) / max(1, len(result.compute_s))
+            stopped = stop_report(getattr(sink, "stop_sent", True))
+            if result.outcome == "done":
+                _err(f"Done after {result.steps} steps (mean perception + policy {mean_ms:.1f} ms); {stopped}")
+                return EXIT_DONE
+            _err(f"step limit {config.max_steps} reached without Done (mean {mean_ms:.1f} ms); {stopped}")
+            return EXIT_STEP_LIMIT
+        except Terminated as t:
+            sent = getattr(t, "stop_sent", None)
+            if sent is None and sink is not None:  # the signal came outside the episode loop
+                sent = sink.stop(f"interrupted: Terminated: {t}")
+            _err(f"{t}: {stop_report(sent) if sink is not None else 'nothing had been sent'}, exiting ({t.exit_code})")
+            return t.exit_code
+        finally:
+            for part in (watchdog, frames, sink):
+                if part is not None:
+                    try:
+                        part.close()
+                    except Exception:  # noqa: BLE001 - closing must not mask how the run ended
+                        pass
 
 
 def main(argv: Optional[list[str]] = None) -> int:

@@ -15,6 +15,8 @@ EXIT_MODEL = 4  # a model raised or produced non-finite outputs
 EXIT_OVERRUN = 5  # a step (perception + policy) overran its time budget
 EXIT_ACTUATOR = 6  # the actuator could not be reached
 EXIT_HANG = 7  # the hard watchdog fired: the loop made no progress (killed from its thread)
+EXIT_INTERNAL = 8  # an unexpected error inside the runtime (a bug): stop sent, traceback on stderr
+# A signal (SIGTERM from systemd / docker / ROS launch, SIGINT, SIGHUP): stop sent, exit 128 + signal number.
 
 
 class EdgeFault(RuntimeError):
@@ -42,6 +44,19 @@ class StepOverrun(EdgeFault):
 class ActuatorFault(EdgeFault):
     exit_code = EXIT_ACTUATOR
     kind = "actuator"
+
+
+class Terminated(BaseException):
+    """A termination signal, raised in the main thread by ``gmn-edge run``'s handler so the loop's
+    stop-on-every-exit path runs; a BaseException like KeyboardInterrupt (no ``except Exception``
+    swallows it)."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+        super().__init__(f"signal {signal.Signals(self.signum).name}")
 
 
 class ModelMismatch(ValueError):

@@ -13,10 +13,12 @@ One episode (``run_episode``)::
         a = Done → sink.stop("done"); return "done"
     sink.stop("step_limit"); return "step_limit"
 
-On any fault the sink gets a stop *before* the fault propagates (``gmn-edge`` then prints it and
-exits with its code). A fault inside a call that never returns (a driver stuck in C code) is
-covered by ``Watchdog``: a thread that, when the loop stops kicking it, sends the stop itself and
-kills the process (exit 7) — the loop can be slow, but it cannot hang the robot.
+On any fault — and on any other way out: a signal (``Terminated``), KeyboardInterrupt, a bug —
+the sink gets a stop *before* the exception propagates (``exception.stop_sent`` says whether it
+went out); ``gmn-edge`` then prints what happened and exits with its code. A fault inside a
+call that never returns (a driver stuck in C code) is covered by ``Watchdog``: a thread that,
+when the loop stops kicking it, sends the stop itself and kills the process (exit 7) — the loop
+can be slow, but it cannot hang the robot.
 
 The same function drives the robot (``gmn-edge run``) and the simulator (``gmn edge-sim``): a
 source is anything with ``read(timeout, newer_than)`` and ``perceive(frame)``, a sink anything with
@@ -103,12 +105,21 @@ class Watchdog:
             if time.monotonic() - self._last > self.timeout_s:
                 self.fired = True
                 reason = f"watchdog: the control loop made no progress for {self.timeout_s:.1f} s"
-                self.sink.stop(reason)
-                print(f"gmn-edge: {reason}; robot stopped, exiting ({EXIT_HANG})", file=sys.stderr, flush=True)
+                sent = self.sink.stop(reason)
+                print(f"gmn-edge: {reason}; {stop_report(sent)}, exiting ({EXIT_HANG})", file=sys.stderr, flush=True)
                 if self.on_fire is not None:
                     self.on_fire(reason)
                     return
                 os._exit(EXIT_HANG)
+
+
+def stop_report(sent: Optional[bool]) -> str:
+    """What to say about the stop: only claim one that was sent."""
+    if sent:
+        return "robot stopped"
+    if sent is None:
+        return "no command had been sent"
+    return "THE STOP COULD NOT BE SENT: the robot may still be executing its last command"
 
 
 def sample_action(logits: np.ndarray, rng: np.random.Generator) -> int:
@@ -176,8 +187,12 @@ def run_episode(policy, source, sink, target_index: int, actions: list[str], don
         sink.stop("step_limit", t)
         return result
     except EdgeFault as fault:
-        sink.stop(f"{fault.kind}: {fault}", t)
+        fault.stop_sent = sink.stop(f"{fault.kind}: {fault}", t)
         raise
-    except BaseException as e:  # KeyboardInterrupt, bugs: the robot still gets its stop
-        sink.stop(f"interrupted: {type(e).__name__}", t)
+    except BaseException as e:  # a signal (Terminated), KeyboardInterrupt, bugs: the robot still gets its stop
+        detail = f": {e}" if str(e) else ""
+        try:
+            e.stop_sent = sink.stop(f"interrupted: {type(e).__name__}{detail}", t)
+        except AttributeError:  # an exception type that takes no attributes
+            pass
         raise

@@ -7,24 +7,32 @@ sidecar's — and refuses a mismatch with ``ModelMismatch`` naming what differs.
 
 - ``EdgeModel.policy``: ``PolicyRunner`` — the step with the recurrent state as a dict of numpy
   arrays (initial values, update rules and the prev_action one-hot all from the sidecar);
-- ``EdgeModel.perceive(rgb)``: ResNet-18 + detector → the policy's observation arrays.
+- ``EdgeModel.perceive(rgb)``: ResNet-18 + detector → the policy's observation arrays, after
+  ``check_frame`` (grayscale, tiny or far-off aspect-ratio frames are a CameraFault).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
-from gmn_edge.faults import ModelMismatch
+from gmn_edge.faults import CameraFault, ModelMismatch
 
 SIDECAR_NAME = "gmn_model.json"
 SUPPORTED_SCHEMA = 1
 OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
 _ORT_DTYPES = {"tensor(float)": "float32", "tensor(int64)": "int64", "tensor(uint8)": "uint8"}
+MIN_SIDE_FRACTION = 0.25
+"""A frame's shorter side must be at least this fraction of a model input's (a 1x1 frame carries nothing)."""
+MAX_ASPECT_CHANGE = 2.0
+"""Refuse a frame whose aspect ratio differs from a model input's by more than this factor (7x3000)."""
+WARN_ASPECT_CHANGE = 1.1
+"""Warn (once) when resizing changes the aspect ratio by more than this factor (4:3 to a square input)."""
 
 
 def _sha256(path: Path) -> str:
@@ -164,8 +172,11 @@ class EdgeModel:
     """
 
     def __init__(self, model_dir: str | Path, threads: int = 1, perception: bool = True,
-                 require_detector: bool = True, check_digest: bool = True) -> None:
+                 require_detector: bool = True, check_digest: bool = True,
+                 log: Optional[Callable[[str], None]] = None) -> None:
         self.model_dir = Path(model_dir)
+        self.log = log if log is not None else (lambda msg: print(f"gmn-edge: {msg}", file=sys.stderr, flush=True))
+        self._warned_aspect = False
         self.sidecar = read_sidecar(self.model_dir)
         sc = self.sidecar
         self.categories = list(sc["vocabulary"]["categories"])
@@ -187,6 +198,40 @@ class EdgeModel:
                 raise ModelMismatch(f"{self.model_dir}: no detector.onnx (export with --detector PATH); "
                                     "pass --no-detector to run with no detections (the graph then sees nothing)")
 
+    def check_frame(self, rgb) -> None:
+        """CameraFault unless ``rgb`` is a uint8 (H, W, 3) frame the perception models can take: not
+        grayscale (the features were learnt from colour), no side under ``MIN_SIDE_FRACTION`` of a
+        model input's (``preprocessing.<model>.size``), aspect ratio within ``MAX_ASPECT_CHANGE`` of
+        the input's. Within those bounds the frame is resized (``INTER_AREA``), with one warning when
+        that changes its aspect ratio by more than ``WARN_ASPECT_CHANGE``."""
+        shape = getattr(rgb, "shape", None)
+        if not isinstance(rgb, np.ndarray):
+            raise CameraFault(f"camera frame: expected a uint8 (H, W, 3) RGB array, got {type(rgb).__name__}")
+        if rgb.ndim == 2 or (rgb.ndim == 3 and rgb.shape[2] == 1):
+            raise CameraFault(f"camera frame {shape}: grayscale, but the model was trained on colour images "
+                              "(uint8 (H, W, 3) RGB); set the camera to a colour format")
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise CameraFault(f"camera frame {shape}: expected uint8 (H, W, 3) RGB")
+        if rgb.dtype != np.uint8:
+            raise CameraFault(f"camera frame {shape} {rgb.dtype}: expected uint8 (8-bit) RGB")
+        h, w = rgb.shape[:2]
+        for key, p in self.sidecar["preprocessing"].items():
+            if (key == "detector" and self.detector is None) or (key == "resnet" and self.resnet is None):
+                continue
+            mh, mw = (int(v) for v in p["size"])
+            where = f"the {key} input {mh}x{mw} (sidecar preprocessing.{key}.size)"
+            if min(h, w) < MIN_SIDE_FRACTION * min(mh, mw):
+                raise CameraFault(f"camera frame {h}x{w}: too small for {where}; a side of at least "
+                                  f"{int(np.ceil(MIN_SIDE_FRACTION * min(mh, mw)))} px is needed")
+            change = (w / h) / (mw / mh)
+            if not 1 / MAX_ASPECT_CHANGE <= change <= MAX_ASPECT_CHANGE:
+                raise CameraFault(f"camera frame {h}x{w}: aspect ratio {w / h:.3g} is too far from {where} "
+                                  f"({mw / mh:.3g}; at most x{MAX_ASPECT_CHANGE:g} either way): crop the frames")
+            if not self._warned_aspect and not 1 / WARN_ASPECT_CHANGE <= change <= WARN_ASPECT_CHANGE:
+                self._warned_aspect = True
+                self.log(f"warning: camera frames {h}x{w} are resized to {where}, which changes their "
+                         f"aspect ratio by x{max(change, 1 / change):.2f}")
+
     def target_index(self, name: str) -> int:
         if name not in self.categories:
             raise ModelMismatch(f"target {name!r} is not in the model's vocabulary {self.categories}")
@@ -196,9 +241,8 @@ class EdgeModel:
         """One RGB uint8 (H, W, 3) frame → observation arrays with a batch dim of 1 (no target)."""
         import cv2
 
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"frame: expected uint8 (H, W, 3) RGB, got {rgb.dtype} {rgb.shape}")
         pre = self.sidecar["preprocessing"]
+        self.check_frame(rgb)
 
         def resized(key: str) -> np.ndarray:
             h, w = pre[key]["size"]
