@@ -68,6 +68,15 @@ class SceneFormatError(ValueError):
 # state keys
 
 
+def _check_finite(x: np.ndarray, scene: str, file: str, state: str) -> None:
+    """SceneFormatError naming the scene, file and state when ``x`` holds NaN or inf (they would
+    otherwise surface much later, e.g. as a crash inside ``torch.multinomial``)."""
+    if not np.isfinite(x).all():
+        bad = np.argwhere(~np.isfinite(x))
+        raise SceneFormatError(scene, file, f"state {state!r}: {len(bad)} non-finite values (NaN or inf), "
+                               f"first at index {tuple(int(i) for i in bad[0])}")
+
+
 def parse_state_key(key: str) -> tuple[float, float, int, int]:
     """``"-1.50|1.00|180|30"`` -> ``(-1.5, 1.0, 180, 30)``; ValueError on anything else."""
     parts = key.split("|") if isinstance(key, str) else []
@@ -589,13 +598,16 @@ class OfflineScene:
         x = np.asarray(self._read(RESNET_FILE, state))
         if x.shape not in ((1, *RESNET_SHAPE), RESNET_SHAPE):
             raise SceneFormatError(self.name, RESNET_FILE, f"state {state!r}: expected shape (1, 512, 7, 7), got {x.shape}")
-        return x.reshape(RESNET_SHAPE).astype(np.float32, copy=False)
+        x = x.reshape(RESNET_SHAPE).astype(np.float32, copy=False)
+        _check_finite(x, self.name, RESNET_FILE, state)
+        return x
 
     def detections(self, state: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best instance per category: features (N, 256), boxes (N, 4) in [0, 1], scores (N,)."""
         rows = np.asarray(self._read(self.detection_file, state), dtype=np.float32)
         if rows.ndim == 1 and rows.size == 0:
             rows = rows.reshape(0, DETECTION_COLUMNS)
+        _check_finite(rows, self.name, self.detection_file, state)
         try:
             return best_per_category(rows, len(self.vocabulary), self.image_size)
         except ValueError as e:
@@ -662,11 +674,22 @@ class OfflineScene:
             room = meta.get("room_type") or meta.get("roomType") or room_type_from_name(self.name)
         return room
 
-    def validate(self) -> None:
-        """Check every state of every file (slow on big scenes; the env checks lazily instead)."""
-        for state in self.states:
-            self.resnet(state)
-            self.detections(state)
+    def validate(self, quick: bool = False) -> None:
+        """Check every state of every file: shapes and finite values (slow on big scenes; the env
+        checks each state as it loads it). ``quick``: only that every state of graph.json has an
+        entry in each feature file (HDF5 keys, no data read; what `gmn fit` runs per scene first)."""
+        if quick:
+            states = set(self.states)
+            for file in (RESNET_FILE, self.detection_file):
+                missing = states - set(self._file(file).keys())
+                if missing:
+                    raise SceneFormatError(self.name, file, f"no entry for {len(missing)} of the {len(states)} states "
+                                           f"of {GRAPH_FILE}, e.g. {sorted(missing)[:3]}")
+            self.close()
+        else:
+            for state in self.states:
+                self.resnet(state)
+                self.detections(state)
         if (self.path / GRID_FILE).is_file():
             grid = self._json(GRID_FILE)
             if not isinstance(grid, list) or any(not isinstance(p, dict) or not {"x", "z"} <= set(p) for p in grid):

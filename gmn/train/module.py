@@ -121,6 +121,10 @@ class NavigationModule(L.LightningModule):
             raise ValueError(f"env.data_dir={self.env_cfg.data_dir!r} does not exist: generate it with "
                              f"`gmn data synth --out {self.env_cfg.data_dir}`, set env.synth_scenes_per_type, "
                              "or point it at the offline data")
+        if stage == "fit":  # a missing HDF5 entry is named now, not when a rollout first reaches that state
+            from gmn.envs.check import check_scenes
+
+            check_scenes(self.env_cfg.data_dir, ("train", "val"), self.config.vocabulary, self.env_cfg.room_types)
 
     def on_fit_start(self) -> None:
         seed = self.algo.seed + 1000 * self.global_rank
