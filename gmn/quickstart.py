@@ -1,8 +1,9 @@
 """`gmn quickstart` (= `make quickstart`): generate the built-in benchmark, train, test, compare.
 
 Everything happens through the same commands a user runs by hand:
-``gmn fit --config configs/quickstart.yaml`` (which generates the scenes on first use), then
-``gmn test`` on the best checkpoint, which writes ``<run_dir>/test_results.json``.
+``gmn fit --config configs/quickstart.yaml`` (which generates the scenes on first use and draws
+``<run_dir>/learning_curve.png``), then ``gmn test`` on the best checkpoint, which writes
+``<run_dir>/test_results.json`` with the baseline rows (random, rule, oracle) beside the policy.
 """
 
 from __future__ import annotations
@@ -29,12 +30,13 @@ def _learning_curve(metrics_csv: Path, points: int = 8) -> list[tuple[int, float
 
 
 def quickstart(config: str = "configs/quickstart.yaml") -> dict:
-    """Train on the built-in benchmark and print test SR/SPL next to a random agent.
+    """Train on the built-in benchmark and print test SR/SPL beside the random, rule and oracle agents.
 
     Args:
         config: the LightningCLI YAML to run (its env.synth_scenes_per_type generates the scenes).
     """
     from gmn.eval.evaluate import format_results
+    from gmn.train.callbacks import LearningCurve
     from gmn.train.cli import lightning_main
 
     if not Path(config).is_file():
@@ -56,11 +58,16 @@ def quickstart(config: str = "configs/quickstart.yaml") -> dict:
 
     print()
     print(f"gmn quickstart — {results['episodes']} test episodes × {results['runs']} runs, checkpoint {best}")
+    mode = "greedy (argmax) actions" if results.get("greedy") else "sampled actions; Ours (greedy): argmax"
+    print(f"(Ours: {mode}; the baselines played the same episodes)")
     print(format_results(results))
     curve = _learning_curve(run_dir / "metrics.csv")
     if curve:
         print("\nlearning curve (train SR over the last 200 episodes):")
         for steps, sr in curve:
             print(f"  {steps:>9,d} env steps  SR {sr:5.1f} %")
+    png = run_dir / LearningCurve.FILE
+    if png.is_file():
+        print(f"\nlearning curve (train/val SR vs env steps, with the random and rule agents' val SR): {png}")
     print(f"\ntrain {t_fit / 60:.1f} min, total {t_total / 60:.1f} min; results: {final}")
     return results

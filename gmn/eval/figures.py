@@ -2,7 +2,9 @@
 
 - Fig. 5: SR per target vs that target's relation variance in the prior, with a least-squares line;
 - Fig. 4: SR and SPL vs memory length T over a sweep of otherwise identical runs;
-- learning curves: train/SR and val/SR vs environment steps from Lightning's ``metrics.csv``.
+- learning curves: train/SR and val/SR vs environment steps from Lightning's ``metrics.csv``;
+  one training run's curve with its baselines' val SR (``plot_run_learning_curve``, drawn during
+  training by ``gmn.train.callbacks.LearningCurve``).
 """
 
 from __future__ import annotations
@@ -30,12 +32,12 @@ def _plt():
     return plt
 
 
-def save_figure(fig, out_stem: str | os.PathLike, dpi: int = 150) -> list[Path]:
-    """Save ``fig`` as ``<out_stem>.png`` and ``.svg`` atomically; close it; return the paths."""
+def save_figure(fig, out_stem: str | os.PathLike, dpi: int = 150, formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Save ``fig`` as ``<out_stem>.png`` and ``.svg`` (``formats``) atomically; close it; return the paths."""
     out_stem = Path(out_stem)
     out_stem.parent.mkdir(parents=True, exist_ok=True)
     paths = []
-    for fmt in FORMATS:
+    for fmt in formats:
         path = out_stem.with_suffix(f".{fmt}")
         tmp = path.with_name(f".{path.name}.tmp")
         fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
@@ -228,3 +230,29 @@ def plot_learning_curves(runs: Sequence[Run], out_stem: str | os.PathLike) -> li
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     return save_figure(fig, out_stem)
+
+
+def plot_run_learning_curve(train: Sequence[tuple[float, float]], val: Sequence[tuple[float, float]],
+                            baselines: dict[str, float], out_png: str | os.PathLike, title: str = "Learning curve") -> Path:
+    """One run's train SR and val SR vs environment steps, with a horizontal line per baseline
+    (``{label: val SR}``); written atomically as a PNG."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if train:
+        x, y = zip(*train)
+        ax.plot(x, y, color=colors[0], alpha=0.8, label="train SR (last 200 episodes)")
+    if val:
+        x, y = zip(*val)
+        ax.plot(x, y, color=colors[0], marker="o", linestyle="--", label="val SR")
+    for i, (label, sr) in enumerate(baselines.items()):
+        style, c = (":", "-.", (0, (5, 2)))[i % 3], ("0.4", colors[1], colors[2])[i % 3]
+        ax.axhline(sr, color=c, linestyle=style, linewidth=1.2, label=f"{label} agent, val SR {sr:.1f}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("SR (%)")
+    ax.set_ylim(-2, 102)  # baselines at 0 or 100 stay visible
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    out = Path(out_png)
+    return save_figure(fig, out.with_suffix(""), formats=("png",))[0]

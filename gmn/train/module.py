@@ -96,6 +96,12 @@ class NavigationModule(L.LightningModule):
     def configure_optimizers(self):
         return torch.optim.Adam(self.policy.parameters(), lr=self.algo.lr)
 
+    def configure_callbacks(self):
+        # Every training run draws <run_dir>/learning_curve.png (train/val SR beside the baselines).
+        from gmn.train.callbacks import LearningCurve
+
+        return [LearningCurve()]
+
     def train_dataloader(self) -> DataLoader:
         return DataLoader(_Ticks(), batch_size=None, num_workers=0)
 
