@@ -222,6 +222,7 @@ class ObjectNavEnv(gym.Env):
         self._state = scene.state_index(episode["start"])
         self._distance = scene.distances(target)
         self._expert = scene.expert_actions(target)
+        self._optimal = scene.optimal_actions(target)
         d0 = int(self._distance[self._state])
         if d0 < 0:
             raise ValueError(f"episode {episode!r}: target {target!r} is unreachable from start {episode['start']!r}")
@@ -314,6 +315,7 @@ class ObjectNavEnv(gym.Env):
             "last_action_success": self._last_action_success,
             # The shortest-path expert's action here (imitation labels, the oracle agent); not an observation.
             "expert_action": int(self._expert[self._state]),
+            "expert_mask": int(self._optimal[self._state]),  # bit a: action a is on a shortest path
         }
 
     # -- rendering -----------------------------------------------------------------------------

@@ -276,6 +276,7 @@ class OfflineScene:
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
         self._experts: dict[str, np.ndarray] = {}
+        self._optimal: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
         self._valid_targets: tuple[str, ...] | None = None
 
@@ -579,6 +580,22 @@ class OfflineScene:
         act.setflags(write=False)
         self._experts[category] = act
         return act
+
+    def optimal_actions(self, category: str) -> np.ndarray:
+        """``(S,)`` int64 bit masks: bit a is set where action a starts a shortest path to
+        ``category`` (Done: the target is visible, or unreachable). ``expert_actions`` is the
+        lowest set bit; several bits are set where e.g. both turns are optimal. Cached."""
+        cached = self._optimal.get(category)
+        if cached is not None:
+            return cached
+        d = self.distances(category).astype(np.int64)  # (S,)
+        nxt = d[self.transition_table]  # (S, 5)
+        best = (nxt == (d - 1)[:, None]) & (d > 0)[:, None]  # (S, 5) moves one action closer
+        mask = (best.astype(np.int64) << np.arange(NUM_MOVES)).sum(1)
+        mask = np.where(d > 0, mask, 1 << (len(ACTIONS) - 1))  # Done at goals and where unreachable
+        mask.setflags(write=False)
+        self._optimal[category] = mask
+        return mask
 
     def shortest_path_length(self, state: str, category: str) -> int | None:
         """SPEC §2's L: nodes on the shortest path from ``state`` to a state where ``category`` is

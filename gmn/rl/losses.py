@@ -73,10 +73,20 @@ def ppo_loss(
     return LossTerms(policy + value_coef * value - entropy_coef * entropy, policy, value, entropy, approx_kl, clip_fraction)
 
 
-def imitation_loss(logits: torch.Tensor, expert: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy of the policy against the shortest-path expert's action: logits (S, E, A),
-    expert (S, E) int64 -> scalar mean. DAgger's loss (Ross et al. 2011) on the visited states."""
-    return torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]).float(), expert.reshape(-1))
+def imitation_loss(logits: torch.Tensor, expert: torch.Tensor, optimal_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Cross-entropy of the policy against the shortest-path expert: logits (S, E, A), expert
+    (S, E) int64 -> scalar mean. DAgger's loss (Ross et al. 2011) on the visited states.
+
+    With ``optimal_mask`` (S, E) int64 bit masks, the target is the SET of optimal actions:
+    −log Σ_{a optimal} π(a). *Why*: where the target is out of view, turning left and right are
+    often equally short, and one fixed tie-break is a label the frame cannot predict."""
+    logits = logits.float()
+    if optimal_mask is None:
+        return torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), expert.reshape(-1))
+    bits = (optimal_mask.unsqueeze(-1) >> torch.arange(logits.shape[-1], device=logits.device)) & 1  # (S, E, A)
+    allowed = bits.bool() | (optimal_mask == 0).unsqueeze(-1) & (torch.arange(logits.shape[-1], device=logits.device) == expert.unsqueeze(-1))
+    masked = logits.masked_fill(~allowed, float("-inf"))
+    return (torch.logsumexp(logits, -1) - torch.logsumexp(masked, -1)).mean()
 
 
 def dagger_loss(
@@ -86,12 +96,13 @@ def dagger_loss(
     returns: torch.Tensor,  # (S, E)
     imitation_coef: float,
     value_coef: float,
+    optimal_mask: torch.Tensor | None = None,  # (S, E) int64 bit masks of all optimal actions
 ) -> LossTerms:
     """DAgger with a critic kept on the side: c_i·CE(π, expert) + c_v·½(R−V)².
 
     The critic does not act; it is trained on the behaviour's returns so that an RL fine-tune (or
     the auxiliary-loss mode of a2c/ppo) starts from a fitted value. ``policy`` holds the CE term."""
-    ce = imitation_loss(logits, expert)
+    ce = imitation_loss(logits, expert, optimal_mask)
     value = 0.5 * ((returns.detach() - values) ** 2).mean()
     entropy = Categorical(logits=logits).entropy().mean().detach()
     zero = torch.zeros((), device=logits.device)

@@ -33,11 +33,12 @@ class RolloutStorage:
         self.rewards = torch.zeros((s, e), device=device)
         self.dones = torch.zeros((s, e), device=device)  # 1: obs[t] starts a new episode
         self.expert = torch.zeros((s, e), dtype=torch.long, device=device)  # the expert's action at obs[t]
+        self.expert_mask = torch.zeros((s, e), dtype=torch.long, device=device)  # bit a: a is optimal at obs[t]
         self.state0: Any = None
 
     def insert(self, t: int, obs: dict[str, torch.Tensor], done: torch.Tensor, action: torch.Tensor,
                logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor,
-               expert: torch.Tensor | None = None) -> None:
+               expert: torch.Tensor | None = None, expert_mask: torch.Tensor | None = None) -> None:
         for k, v in obs.items():
             self.obs[k][t] = v
         self.dones[t] = done
@@ -47,6 +48,18 @@ class RolloutStorage:
         self.rewards[t] = reward
         if expert is not None:
             self.expert[t] = expert
+        if expert_mask is not None:
+            self.expert_mask[t] = expert_mask
+
+    def snapshot(self) -> "RolloutStorage":
+        """A copy that the next rollout does not overwrite (for DAgger's replay of past rollouts)."""
+        new = RolloutStorage.__new__(RolloutStorage)
+        new.__dict__.update({k: v for k, v in self.__dict__.items()})
+        new.obs = {k: v.clone() for k, v in self.obs.items()}
+        for name in ("actions", "logp", "values", "rewards", "dones", "expert", "expert_mask"):
+            setattr(new, name, getattr(self, name).clone())
+        new.state0 = type(self.state0)(*(x.clone() for x in self.state0))
+        return new
 
     def env_slice(self, envs: torch.Tensor) -> dict[str, Any]:
         """The rollout of a subset of environments, sequences kept whole (for PPO minibatches)."""
@@ -57,5 +70,6 @@ class RolloutStorage:
             "values": self.values[:, envs],
             "dones": self.dones[:, envs],
             "expert": self.expert[:, envs],
+            "expert_mask": self.expert_mask[:, envs],
             "state0": type(self.state0)(*(x[envs] for x in self.state0)),
         }

@@ -30,27 +30,35 @@ def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tens
     """
     logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
     terms = a2c_loss(logits, values, storage.actions, adv, ret, algo.entropy_coef, algo.value_coef)
-    terms = _with_imitation(terms, logits, storage.expert, algo)
+    terms = _with_imitation(terms, logits, storage.expert, storage.expert_mask, algo)
     with torch.no_grad():
         logp = torch.log_softmax(logits.float(), -1).gather(-1, storage.actions.unsqueeze(-1)).squeeze(-1)
         err = (logp - storage.logp).abs().max()
     return terms, err
 
 
-def _with_imitation(terms: LossTerms, logits: torch.Tensor, expert: torch.Tensor, algo: AlgoConfig) -> LossTerms:
+def _with_imitation(terms: LossTerms, logits: torch.Tensor, expert: torch.Tensor, expert_mask: torch.Tensor,
+                    algo: AlgoConfig) -> LossTerms:
     """a2c/ppo with ``imitation_coef`` > 0: the expert-action cross-entropy as an auxiliary loss."""
     if algo.imitation_coef <= 0.0:
         return terms
-    return terms._replace(loss=terms.loss + algo.imitation_coef * imitation_loss(logits, expert))
+    mask = expert_mask if algo.imitation_target == "optimal_set" else None
+    return terms._replace(loss=terms.loss + algo.imitation_coef * imitation_loss(logits, expert, mask))
 
 
 def dagger_step(policy, storage: RolloutStorage, ret: torch.Tensor, algo: AlgoConfig) -> tuple[LossTerms, torch.Tensor]:
     """Replay the rollout and return (DAgger loss terms, agreement): the fraction of visited states
-    where the policy's argmax is the expert's action (the greedy policy's imitation accuracy)."""
+    where the policy's argmax is the expert's action (with ``imitation_target='optimal_set'``: one
+    of the optimal actions) — the greedy policy's imitation accuracy."""
     logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
-    terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef)
+    mask = storage.expert_mask if algo.imitation_target == "optimal_set" else None
+    terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef, mask)
     with torch.no_grad():
-        agreement = (logits.argmax(-1) == storage.expert).float().mean()
+        greedy = logits.argmax(-1)
+        if mask is None:
+            agreement = (greedy == storage.expert).float().mean()
+        else:  # the greedy action is one of the optimal ones
+            agreement = ((mask >> greedy) & 1).float().mean()
     return terms, agreement
 
 
@@ -69,4 +77,4 @@ def ppo_step(policy, mb: dict, algo: AlgoConfig) -> LossTerms:
     logits, values, _ = policy.forward_sequence(mb["obs"], mb["actions"], mb["dones"], mb["state0"])
     terms = ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
                      algo.ppo_clip, algo.entropy_coef, algo.value_coef)
-    return _with_imitation(terms, logits, mb["expert"], algo)
+    return _with_imitation(terms, logits, mb["expert"], mb["expert_mask"], algo)

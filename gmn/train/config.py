@@ -40,12 +40,20 @@ class AlgoConfig:
     imitation_coef: float = 0.0
     """Weight of the expert-action cross-entropy: dagger's loss (use 1.0); with a2c/ppo an
     auxiliary loss (0: off, the paper recipe)."""
+    imitation_target: Literal["action", "optimal_set"] = "action"
+    """What the cross-entropy imitates: the expert's one action ('action', ties broken by action
+    index) or the set of all actions on a shortest path ('optimal_set': −log Σ_optimal π)."""
     expert_mix_start: float = 1.0
     """dagger: β at the start, the probability that an env takes the expert's action at a step."""
     expert_mix_end: float = 0.0
     """dagger: β after ``expert_mix_steps`` env steps (linear decay in between)."""
     expert_mix_steps: int = 30_000
     """dagger: env steps over which β decays from ``expert_mix_start`` to ``expert_mix_end``."""
+    dagger_replay: int = 0
+    """dagger: extra gradient steps per rollout, each on a past rollout drawn from the last
+    ``dagger_buffer`` (DAgger trains on the aggregate of the data so far; 0: fresh rollout only)."""
+    dagger_buffer: int = 16
+    """dagger: rollouts kept for replay."""
     seed: int = 0
     """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
 
@@ -64,9 +72,13 @@ class AlgoConfig:
         for name in ("expert_mix_start", "expert_mix_end"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected a probability in [0, 1]")
+        if self.imitation_target not in ("action", "optimal_set"):
+            raise ValueError(f"algo.imitation_target={self.imitation_target!r}: expected 'action' or 'optimal_set'")
         if self.imitation_coef < 0:
             raise ValueError(f"algo.imitation_coef={self.imitation_coef!r}: expected >= 0")
-        for name in ("num_envs", "rollout_steps", "total_env_steps", "ppo_epochs", "ppo_minibatches"):
+        if self.dagger_replay < 0:
+            raise ValueError(f"algo.dagger_replay={self.dagger_replay!r}: expected an integer >= 0")
+        for name in ("num_envs", "rollout_steps", "total_env_steps", "ppo_epochs", "ppo_minibatches", "dagger_buffer"):
             if getattr(self, name) < 1:
                 raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected an integer >= 1")
         if self.algorithm == "ppo" and self.num_envs % self.ppo_minibatches:

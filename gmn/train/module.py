@@ -64,6 +64,7 @@ class NavigationModule(L.LightningModule):
         self.updates = 0
         self.collector: RolloutCollector | None = None
         self.recent: deque[dict] = deque(maxlen=200)
+        self._replay: deque = deque(maxlen=algo.dagger_buffer)  # dagger: past (rollout, returns)
         self._t_last = None
         self._applied_cap: object = _UNSET
 
@@ -180,6 +181,14 @@ class NavigationModule(L.LightningModule):
         if self.algo.algorithm == "dagger":
             terms, agreement = upd.dagger_step(self.policy, storage, ret, self.algo)
             grad_norm = self._optimise(opt, terms.loss)
+            if self.algo.dagger_replay > 0:
+                # DAgger aggregates: past rollouts (with their returns) get further gradient steps.
+                self._replay.append((storage.snapshot(), ret.clone()))
+                gen = torch.Generator().manual_seed(self.algo.seed + self.updates)
+                for _ in range(self.algo.dagger_replay):
+                    old, old_ret = self._replay[int(torch.randint(len(self._replay), (1,), generator=gen))]
+                    replay_terms, _ = upd.dagger_step(self.policy, old, old_ret, self.algo)
+                    self._optimise(opt, replay_terms.loss)
             self.log("train/expert_mix", beta, on_step=True)
             self.log("train/expert_agreement", agreement, on_step=True)
         elif self.algo.algorithm == "a2c":

@@ -95,3 +95,26 @@ def test_dagger_loss_is_the_expert_cross_entropy():
     ce = torch.nn.functional.cross_entropy(logits.reshape(-1, 6), expert.reshape(-1))
     torch.testing.assert_close(terms.policy, ce)
     torch.testing.assert_close(terms.loss, 2.0 * ce + 0.5 * 0.5)
+
+
+def test_optimal_set_loss_counts_any_optimal_action():
+    logits = torch.tensor([[[0.0, 5.0, 5.0, -5.0, -5.0, -5.0]]])  # (1, 1, 6): mass on both turns
+    expert = torch.tensor([[1]])
+    both_turns = torch.tensor([[0b110]])
+    set_loss = dagger_loss(logits, torch.zeros(1, 1), expert, torch.zeros(1, 1), 1.0, 0.0, both_turns).policy
+    one_loss = dagger_loss(logits, torch.zeros(1, 1), expert, torch.zeros(1, 1), 1.0, 0.0).policy
+    assert set_loss < 0.01 < one_loss  # ~log 2 for the single label, ~0 for the set
+    p = torch.softmax(logits[0, 0], -1)
+    torch.testing.assert_close(set_loss, -torch.log(p[1] + p[2]))
+
+
+def test_optimal_masks_contain_the_expert_action(tiny_bench):
+    env = ObjectNavEnv(str(tiny_bench), split="train")
+    scene = env.scenes[env.scene_names[0]]
+    target = candidate_targets(scene)[0]
+    masks, expert = scene.optimal_actions(target), scene.expert_actions(target)
+    assert np.all((masks >> expert) & 1)
+    d, table = scene.distances(target), scene.transition_table
+    for s in np.flatnonzero(d > 0)[:50]:
+        for a in range(5):
+            assert bool((masks[s] >> a) & 1) == (d[table[s, a]] == d[s] - 1)
