@@ -120,6 +120,8 @@ def kill_and_check(tiny_data: Path, run_dir: Path, progress: Path, every: int, s
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = _progress(progress)[-1][1]
+    if slow:  # killed while saving the update after the last progress line: that update was done too
+        done += STEPS_PER_UPDATE
     try:
         saved = _ckpt_meta(last)["env_steps"] if last.is_file() else 0
         corrupt = False
