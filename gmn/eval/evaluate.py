@@ -94,7 +94,7 @@ def _aggregate(run_summaries: list[dict]) -> dict:
     return out
 
 
-def test_agents(module) -> list[tuple[str, Any, bool]]:
+def evaluation_rows(module) -> list[tuple[str, Any, bool]]:
     """(row name, agent, greedy) of every row of a test: the policy as configured (``evaluation.greedy``),
     the policy greedy as well when that samples, then the baselines."""
     rows = [("ours", module.policy, module.eval_cfg.greedy)]
@@ -108,7 +108,7 @@ def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
     ev, env_cfg = module.eval_cfg, module.env_cfg
     kwargs = module.env_kwargs("test", False)
     per_method = {}
-    for name, agent, greedy in test_agents(module):
+    for name, agent, greedy in evaluation_rows(module):
         deterministic = greedy or isinstance(agent, OracleAgent)
         runs = []
         for r in range(ev.runs):

@@ -56,6 +56,7 @@ class LearningCurve(L.Callback):
         self.train: list[tuple[float, float]] = []  # (env_steps, train SR %)
         self.val: list[tuple[float, float]] = []  # (env_steps, val SR %)
         self.baselines: dict | None = None  # {"episodes": key, "random": {SR, SPL, n}, "rule": {...}}
+        self._run_dir: Path | None = None
 
     def state_dict(self) -> dict:
         return {"train": [list(p) for p in self.train], "val": [list(p) for p in self.val], "baselines": self.baselines}
@@ -65,9 +66,12 @@ class LearningCurve(L.Callback):
         self.val = [tuple(p) for p in state_dict.get("val", [])]
         self.baselines = state_dict.get("baselines")
 
-    @staticmethod
-    def run_dir(trainer: L.Trainer) -> Path:
-        return Path(trainer.log_dir or trainer.default_root_dir)
+    def run_dir(self, trainer: L.Trainer) -> Path:
+        # trainer.log_dir is a collective under DDP (a broadcast from rank 0): resolved once, in
+        # on_fit_start, which every rank runs; the rank-0-only hooks then use the cached folder.
+        if self._run_dir is None:
+            self._run_dir = Path(trainer.log_dir or trainer.default_root_dir)
+        return self._run_dir
 
     # ---- the baselines on the val episodes ----------------------------------------------------
     @staticmethod
@@ -105,6 +109,8 @@ class LearningCurve(L.Callback):
 
     # ---- hooks --------------------------------------------------------------------------------
     def on_fit_start(self, trainer: L.Trainer, pl_module) -> None:
+        self._run_dir = None
+        self.run_dir(trainer)  # on every rank (see run_dir)
         if trainer.is_global_zero:
             self._ensure_baselines(trainer, pl_module)
 

@@ -30,3 +30,5 @@ def test_ddp_two_cpu_ranks_stay_in_sync(tiny_data, tmp_path):
     # 96 env steps = 3 updates of 2 ranks × 2 envs × 8 steps.
     assert [r["updates"] for r in ranks] == [3, 3]
     assert ranks[0]["digest"] == ranks[1]["digest"]
+    # The learning-curve callback (rank 0 draws; trainer.log_dir is a collective) neither hangs nor skips.
+    assert (tmp_path / "run" / "learning_curve.png").is_file()
