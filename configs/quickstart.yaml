@@ -1,12 +1,12 @@
 # The quickstart: the built-in benchmark on 2 CPU cores in under 30 minutes (`make quickstart`).
-# Generates data/quickstart on first use (4 room types × 4 small scenes: 2 train, 1 val, 1 test each),
-# trains a small Graph-MambaNav (stream memory) with A2C + L-sTDE shaping + a warm-up curriculum,
+# Generates data/quickstart on first use (4 room types × 8 small scenes: 5 train, 2 val, 1 test each),
+# trains a small Graph-MambaNav (stream memory) by DAgger on the shortest-path expert (docs/training.md),
 # validates on the val scenes, and `gmn quickstart` then tests the best checkpoint on the held-out
-# test scenes against a random agent. What differs from the paper's config: see the README.
+# test scenes beside the random, rule and oracle agents. What differs from the paper's config: see the README.
 seed_everything: 0
 trainer:
   max_epochs: -1                  # training stops on model.algo.total_env_steps
-  val_check_interval: 100         # updates between validations (100 × 16 envs × 16 steps ≈ 25.6 k env steps)
+  val_check_interval: 200         # updates between validations (200 × 16 envs × 16 steps ≈ 51.2 k env steps)
   default_root_dir: runs/quickstart
   logger:
     - class_path: lightning.pytorch.loggers.CSVLogger
@@ -29,26 +29,28 @@ model:
     lstm_hidden: 128
     lstm_layers: 1
   algo:
-    algorithm: a2c
+    algorithm: dagger               # imitation of the shortest-path expert on the states the mixed policy visits
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 64000          # the 120 k-step run peaked on val at 25.6 k; 64 k keeps the quickstart well under 30 min
-    lr: 0.0007
+    total_env_steps: 160000         # ≈ 15 min of training on 2 cores (README, Measured figures)
+    lr: 0.001
     gamma: 0.99
     gae_lambda: 1.0
-    entropy_coef: 0.01
-    value_coef: 0.5
-    max_grad_norm: 100.0
+    value_coef: 0.1                 # the critic only rides along (an RL fine-tune would start from it)
+    max_grad_norm: 10.0
+    imitation_coef: 1.0
+    imitation_target: optimal_set   # −log Σ π over every shortest-path action (turn ties are not in the frame)
+    expert_mix_start: 1.0
+    expert_mix_end: 0.0
+    expert_mix_steps: 50000         # β: the expert drives at first, the policy alone after 50 k env steps
+    dagger_replay: 1                # one more gradient step per rollout on a past rollout
+    dagger_buffer: 16
   env:
     data_dir: data/quickstart
-    synth_scenes_per_type: 4
+    synth_scenes_per_type: 8
     synth_room_size: [2.0, 3.0]
     synth_images: false
     max_steps: 30
-    shaping_coef: 0.1
-    curriculum_start: 4
-    curriculum_growth_steps: 6000
-    curriculum_max: 14
   evaluation:
     val_episodes: 48
     test_episodes_per_room_type: 25

@@ -108,6 +108,9 @@ class EnvConfig:
     """Training step limit (field default 30)."""
     eval_max_steps: Optional[int] = None
     """Evaluation step limit; None: the protocol's 100 (200 in living rooms)."""
+    obs_source: Literal["memory", "hdf5"] = "memory"
+    """'memory': each scene's observations are read once into a per-process table (an array lookup
+    per step; ``GMN_OBS_CACHE_MB`` bounds it, default 4096); 'hdf5': one HDF5 read per step (big scenes)."""
     vectorization: Literal["sync", "async"] = "sync"
     """'sync': envs in this process (cheap offline data); 'async': one worker process per env."""
     shaping_coef: float = 0.0
@@ -122,6 +125,8 @@ class EnvConfig:
     def __post_init__(self) -> None:
         if self.max_steps < 1:
             raise ValueError(f"env.max_steps={self.max_steps!r}: expected an integer >= 1")
+        if self.obs_source not in ("memory", "hdf5"):
+            raise ValueError(f"env.obs_source={self.obs_source!r}: expected 'memory' or 'hdf5'")
         if self.vectorization not in ("sync", "async"):
             raise ValueError(f"env.vectorization={self.vectorization!r}: expected 'sync' or 'async'")
         if self.curriculum_start is not None and self.curriculum_start < 1:

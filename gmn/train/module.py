@@ -70,7 +70,8 @@ class NavigationModule(L.LightningModule):
 
     # ---- helpers -------------------------------------------------------------------------
     def env_kwargs(self, split: str, training: bool) -> dict[str, Any]:
-        kw: dict[str, Any] = {"data_dir": self.env_cfg.data_dir, "split": split, "vocabulary": self.config.vocabulary}
+        kw: dict[str, Any] = {"data_dir": self.env_cfg.data_dir, "split": split, "vocabulary": self.config.vocabulary,
+                              "obs_source": self.env_cfg.obs_source}
         if self.env_cfg.room_types is not None:
             kw["room_types"] = list(self.env_cfg.room_types)
         if training:
