@@ -78,7 +78,9 @@ class RuleAgent:
     done_area: float = 0.03
     """Done when the target's box covers at least this fraction of the image."""
     centre_tol: float = 0.3
-    """Turn towards the target while its box centre is further than this from the image centre (x)."""
+    """Turn towards the target while its box centre is further than this from the image centre (x).
+    Not below ~0.21: a 45° turn moves an object by about half the width of a 90° view, so a tighter
+    tolerance swings left and right around the target until the step limit (docs/evaluation.md)."""
     rescan_every: int = 12
     """While wandering, turn a full circle again after this many steps (0: never)."""
 
