@@ -10,7 +10,7 @@ $(VENV)/.installed: pyproject.toml edge_runtime/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q $(TORCH_PINS)
-	$(PY) -m pip install -q -e '.[dev]' -e ./edge_runtime
+	$(PY) -m pip install -q -e '.[dev]' -e './edge_runtime[dds]'
 	touch $@
 
 install: $(VENV)/.installed

@@ -4,8 +4,10 @@
 
 - ``stdout``: one JSON object per line on stdout (the runtime's own messages go to stderr);
 - ``udp://HOST:PORT``: one JSON object per datagram (UTF-8), e.g. to a robot's motor bridge;
-- ``ros2``: the optional ROS 2 adapter (``gmn_edge.ros2``, needs ``rclpy`` from a ROS 2 install;
-  imported only when asked for).
+- ``ros2[:namespace]``: the optional ROS 2 adapter (``gmn_edge.ros2``, needs ``rclpy`` from a ROS 2
+  install; imported only when asked for);
+- ``dds[:namespace]``: the same ROS 2 topics over plain DDS (``gmn_edge.dds``, the ``dds`` extra:
+  ``cyclonedds`` from PyPI, no ROS 2 install; imported only when asked for).
 
 A command (see ``command``) is ``{"step", "action", "action_index", "primitive", "velocity",
 "time"}``; a stop is ``{"step", "action": "Stop", "primitive": {"type": "stop"}, "velocity": 0s,
@@ -112,7 +114,7 @@ class UdpSink(Sink):
 
 
 def open_sink(spec: str) -> Sink:
-    """``stdout`` | ``udp://host:port`` | ``ros2`` → a sink; ValueError on anything else."""
+    """``stdout`` | ``udp://host:port`` | ``ros2[:ns]`` | ``dds[:ns]`` → a sink; ValueError on anything else."""
     if spec == "stdout":
         return StdoutSink()
     if spec.startswith("udp://"):
@@ -130,4 +132,10 @@ def open_sink(spec: str) -> Sink:
         from gmn_edge.ros2 import Ros2Sink  # optional: imports rclpy
 
         return Ros2Sink(spec.partition(":")[2] or None)
-    raise ValueError(f"--actuator {spec!r}: expected 'stdout', 'udp://HOST:PORT' or 'ros2'")
+    if spec == "dds" or spec.startswith("dds:"):
+        try:
+            from gmn_edge.dds import DdsSink  # optional: imports cyclonedds
+        except ImportError as e:
+            raise ValueError(f"--actuator {spec}: {e}") from None
+        return DdsSink(spec.partition(":")[2] or None)
+    raise ValueError(f"--actuator {spec!r}: expected 'stdout', 'udp://HOST:PORT', 'ros2[:namespace]' or 'dds[:namespace]'")

@@ -35,8 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="drive a robot from a camera")
     run.add_argument("--model", required=True, help="folder written by `gmn export`")
-    run.add_argument("--camera", required=True, help="camera index (0), video file, image folder, or ros2[:topic]")
-    run.add_argument("--actuator", default="stdout", help="stdout | udp://HOST:PORT | ros2[:namespace]")
+    run.add_argument("--camera", required=True, help="camera index (0), video file, image folder, ros2[:topic] or dds[:topic]")
+    run.add_argument("--actuator", default="stdout", help="stdout | udp://HOST:PORT | ros2[:namespace] | dds[:namespace]")
     run.add_argument("--target", required=True, help="target category, a name of the model's vocabulary")
     run.add_argument("--max-steps", type=int, default=200, help="episode step limit (default 200)")
     run.add_argument("--step-budget-ms", type=float, default=1000.0, help="perception + policy budget per step")
@@ -60,6 +60,12 @@ def _open_camera(spec: str):
         from gmn_edge.ros2 import Ros2Camera
 
         return Ros2Camera(spec.partition(":")[2] or None)
+    if spec == "dds" or spec.startswith("dds:"):
+        try:
+            from gmn_edge.dds import DdsCamera  # optional: imports cyclonedds
+        except ImportError as e:
+            raise ValueError(f"--camera {spec}: {e}") from None
+        return DdsCamera(spec.partition(":")[2] or None)
     from gmn_edge.camera import FrameSource
 
     return FrameSource(spec)

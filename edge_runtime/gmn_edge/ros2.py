@@ -1,33 +1,23 @@
-"""Optional ROS 2 adapter (imported only for ``--actuator ros2`` / ``--camera ros2``; needs
-``rclpy``, ``std_msgs``, ``geometry_msgs``, ``sensor_msgs`` from a ROS 2 installation).
+"""Optional ROS 2 adapter over rclpy (imported only for ``--actuator ros2`` / ``--camera ros2``;
+needs ``rclpy``, ``std_msgs``, ``geometry_msgs``, ``sensor_msgs`` from a ROS 2 installation).
 
-Topics (namespace ``/gmn`` by default, ``--actuator ros2:/my_ns`` to change it):
-
-==========================  =========================  ==============================================
-topic                       type                       content
-==========================  =========================  ==============================================
-``<ns>/action``             std_msgs/String            the command JSON (as the stdout sink prints)
-``<ns>/cmd_vel``            geometry_msgs/Twist        the velocity form; published once per command,
-                                                       a zero Twist after ``duration_s`` and on stop
-``<ns>/camera_pitch``       std_msgs/Float64           camera pitch in degrees (+ = down) after LookUp/Down
-``/camera/image_raw``       sensor_msgs/Image          image in (``--camera ros2[:topic]``), rgb8/bgr8
-==========================  =========================  ==============================================
+Topics, types, QoS and what a command publishes: ``gmn_edge.topics`` (shared with the plain-DDS
+adapter ``gmn_edge.dds``, which needs no ROS 2 installation). The namespace is ``/gmn`` by default,
+``--actuator ros2:/my_ns`` to change it.
 
 The base driver is expected either to execute ``<ns>/action`` primitives (0.25 m, 45°, 30°) or to
 follow ``<ns>/cmd_vel``; remap ``<ns>/cmd_vel`` to ``/cmd_vel`` in the launch file for the latter.
-Not exercised by the test suite (no ROS 2 here); its logic is the same command dicts as the
-other sinks.
+Not exercised by the test suite (no rclpy here); the DDS adapter's tests run the same topic table
+and ``publish_command`` over real DDS traffic.
 """
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from typing import Optional
 
-import numpy as np
-
+from gmn_edge import topics
 from gmn_edge.actuators import Sink
 from gmn_edge.faults import ActuatorFault, CameraFault
 
@@ -36,7 +26,8 @@ def _node(name: str):
     try:
         import rclpy
     except ImportError:
-        raise ValueError("the ros2 adapter needs rclpy: source a ROS 2 installation (e.g. /opt/ros/humble/setup.bash)") from None
+        raise ValueError("the ros2 adapter needs rclpy: source a ROS 2 installation (e.g. /opt/ros/humble/setup.bash), "
+                         "or use the dds adapter (pip install 'gmn-edge[dds]')") from None
     if not rclpy.ok():
         rclpy.init()
     return rclpy.create_node(name)
@@ -47,32 +38,25 @@ class Ros2Sink(Sink):
         from geometry_msgs.msg import Twist
         from std_msgs.msg import Float64, String
 
-        ns = (namespace or "/gmn").rstrip("/")
-        self._Twist, self._Float64, self._String = Twist, Float64, String
+        self._Twist = Twist
         self.node = _node("gmn_edge_actuator")
-        self.action_pub = self.node.create_publisher(String, f"{ns}/action", 10)
-        self.twist_pub = self.node.create_publisher(Twist, f"{ns}/cmd_vel", 10)
-        self.pitch_pub = self.node.create_publisher(Float64, f"{ns}/camera_pitch", 10)
+        msg_types = {"action": String, "cmd_vel": Twist, "camera_pitch": Float64}
+        self.topics = topics.output_topics(namespace)
+        self._pubs = {name: (msg_types[name], self.node.create_publisher(msg_types[name], topic, topics.OUTPUT_DEPTH))
+                      for name, topic in self.topics.items()}
 
-    def _twist(self, linear_x: float, angular_z: float):
-        t = self._Twist()
-        t.linear.x, t.angular.z = float(linear_x), float(angular_z)
-        return t
+    def _publish(self, name: str, value) -> None:
+        msg_type, pub = self._pubs[name]
+        msg = msg_type()
+        if name == "cmd_vel":
+            msg.linear.x, msg.angular.z = value
+        else:
+            msg.data = value
+        pub.publish(msg)
 
     def send(self, cmd: dict) -> None:
         try:
-            msg = self._String()
-            msg.data = json.dumps(cmd)
-            self.action_pub.publish(msg)
-            v = cmd["velocity"]
-            self.twist_pub.publish(self._twist(v["linear_x"], v["angular_z"]))
-            if v["duration_s"] > 0:
-                time.sleep(v["duration_s"])  # constant twist for the primitive's duration, then zero
-                self.twist_pub.publish(self._twist(0.0, 0.0))
-            if cmd["primitive"].get("type") == "pitch":
-                p = self._Float64()
-                p.data = float(cmd["primitive"]["camera_pitch_deg"])
-                self.pitch_pub.publish(p)
+            topics.publish_command(cmd, self._publish)
         except Exception as e:  # noqa: BLE001
             raise ActuatorFault(f"ros2: {e}") from None
 
@@ -86,14 +70,17 @@ class Ros2Camera:
     live = True
 
     def __init__(self, topic: Optional[str] = None) -> None:
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import Image
 
-        self.spec = topic or "/camera/image_raw"
+        self.spec = topics.image_topic(topic)
         self.node = _node("gmn_edge_camera")
         self._latest = None
         self._cond = threading.Condition()
         self.frames_delivered = 0
-        self.node.create_subscription(Image, self.spec, self._on_image, 1)
+        qos = QoSProfile(depth=topics.IMAGE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(Image, self.spec, self._on_image, qos)
         self._spin = threading.Thread(target=self._spin_forever, daemon=True)
 
     def _spin_forever(self) -> None:
@@ -102,18 +89,15 @@ class Ros2Camera:
         rclpy.spin(self.node)
 
     def _on_image(self, msg) -> None:
-        img = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width, -1)[..., :3]
-        if msg.encoding.lower().startswith("bgr"):
-            img = img[..., ::-1]
         with self._cond:
-            self._latest = (time.monotonic(), np.ascontiguousarray(img))
+            self._latest = (time.monotonic(), msg)
             self._cond.notify_all()
 
     def open(self) -> "Ros2Camera":
         self._spin.start()
         return self
 
-    def read(self, timeout: float, newer_than: Optional[float] = None) -> np.ndarray:
+    def read(self, timeout: float, newer_than: Optional[float] = None):
         deadline = time.monotonic() + timeout
         with self._cond:
             while self._latest is None or (newer_than is not None and self._latest[0] <= newer_than):
@@ -121,8 +105,10 @@ class Ros2Camera:
                 if left <= 0:
                     raise CameraFault(f"ros2 {self.spec}: no image for {timeout:.1f} s after {self.frames_delivered} frames")
                 self._cond.wait(left)
-            self.frames_delivered += 1
-            return self._latest[1]
+            msg = self._latest[1]
+        frame = topics.image_to_rgb(msg.encoding, msg.height, msg.width, msg.step, msg.data, f"ros2 {self.spec}")
+        self.frames_delivered += 1
+        return frame
 
     def close(self) -> None:
         self.node.destroy_node()

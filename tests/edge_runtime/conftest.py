@@ -3,11 +3,21 @@ tiny random DETR), an image folder and a short video, a tiny scene root for sim-
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# DDS (the dds adapter's tests, issue 15) discovers peers by multicast on the default interface: pin
+# every participant of this process and of its subprocesses (they inherit the environment) to
+# loopback, before anything can import cyclonedds, and keep off domain 0 (a ROS 2 machine's default).
+DDS_LOOPBACK_CONFIG = ('<CycloneDDS><Domain><General><Interfaces><NetworkInterface address="127.0.0.1"/>'
+                       '</Interfaces></General></Domain></CycloneDDS>')
+assert "cyclonedds" not in sys.modules, "cyclonedds was imported before the loopback pin"
+os.environ["CYCLONEDDS_URI"] = DDS_LOOPBACK_CONFIG
+os.environ["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 100)  # parallel test runs rarely share a domain
 
 TESTS = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(TESTS / "export"))  # gmn_export_helpers
