@@ -89,6 +89,17 @@ def imitation_loss(logits: torch.Tensor, expert: torch.Tensor, optimal_mask: tor
     return (torch.logsumexp(logits, -1) - torch.logsumexp(masked, -1)).mean()
 
 
+def false_done_loss(logits: torch.Tensor, expert: torch.Tensor, done_action: int) -> torch.Tensor:
+    """−log(1 − π(Done)) averaged over the states where Done is not the expert's action, 0 elsewhere.
+
+    *Why*: the costs are asymmetric — a Done one step early ends the episode as a failure, a Done one
+    step late costs one step of SPL — while the CE weighs every wrong action alike."""
+    logp = torch.log_softmax(logits.float(), -1)  # (S, E, A)
+    not_done = torch.log1p(-logp[..., done_action].exp().clamp(max=1.0 - 1e-6))  # log(1 − π(Done))
+    weight = (expert != done_action).float()
+    return -(not_done * weight).sum() / weight.numel()
+
+
 def dagger_loss(
     logits: torch.Tensor,  # (S, E, A)
     values: torch.Tensor,  # (S, E)
@@ -97,12 +108,15 @@ def dagger_loss(
     imitation_coef: float,
     value_coef: float,
     optimal_mask: torch.Tensor | None = None,  # (S, E) int64 bit masks of all optimal actions
+    false_done_coef: float = 0.0,
 ) -> LossTerms:
-    """DAgger with a critic kept on the side: c_i·CE(π, expert) + c_v·½(R−V)².
+    """DAgger with a critic kept on the side: c_i·CE(π, expert) + c_d·false-Done + c_v·½(R−V)².
 
     The critic does not act; it is trained on the behaviour's returns so that an RL fine-tune (or
     the auxiliary-loss mode of a2c/ppo) starts from a fitted value. ``policy`` holds the CE term."""
     ce = imitation_loss(logits, expert, optimal_mask)
+    if false_done_coef > 0:
+        ce = ce + false_done_coef * false_done_loss(logits, expert, logits.shape[-1] - 1)
     value = 0.5 * ((returns.detach() - values) ** 2).mean()
     entropy = Categorical(logits=logits).entropy().mean().detach()
     zero = torch.zeros((), device=logits.device)

@@ -52,7 +52,8 @@ def dagger_step(policy, storage: RolloutStorage, ret: torch.Tensor, algo: AlgoCo
     of the optimal actions) — the greedy policy's imitation accuracy."""
     logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
     mask = storage.expert_mask if algo.imitation_target == "optimal_set" else None
-    terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef, mask)
+    terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef, mask,
+                        algo.false_done_coef)
     with torch.no_grad():
         greedy = logits.argmax(-1)
         if mask is None:

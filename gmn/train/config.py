@@ -21,6 +21,9 @@ class AlgoConfig:
     """Stop training after this many environment steps (summed over envs and ranks)."""
     lr: float = 1e-4
     """Adam learning rate."""
+    lr_schedule: Literal["constant", "linear"] = "constant"
+    """'linear': the learning rate falls linearly from ``lr`` to 0 at ``total_env_steps`` (a
+    function of the env-step counter, so a resumed run continues the same schedule)."""
     gamma: float = 0.99
     """Discount."""
     gae_lambda: float = 1.0
@@ -43,6 +46,9 @@ class AlgoConfig:
     imitation_target: Literal["action", "optimal_set"] = "action"
     """What the cross-entropy imitates: the expert's one action ('action', ties broken by action
     index) or the set of all actions on a shortest path ('optimal_set': −log Σ_optimal π)."""
+    false_done_coef: float = 0.0
+    """dagger: weight of −log(1 − π(Done)) on states where Done is wrong (a premature Done fails
+    the episode, a late one costs a step); 0: off. ``policy_loss`` includes it."""
     expert_mix_start: float = 1.0
     """dagger: β at the start, the probability that an env takes the expert's action at a step."""
     expert_mix_end: float = 0.0
@@ -56,6 +62,12 @@ class AlgoConfig:
     """dagger: rollouts kept for replay."""
     seed: int = 0
     """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
+
+    def lr_at(self, env_steps: int) -> float:
+        """The learning rate at ``env_steps``."""
+        if self.lr_schedule == "linear":
+            return self.lr * max(0.0, 1.0 - env_steps / self.total_env_steps)
+        return self.lr
 
     def expert_mix(self, env_steps: int) -> float:
         """β at ``env_steps`` (0 unless algorithm is 'dagger')."""
@@ -72,8 +84,12 @@ class AlgoConfig:
         for name in ("expert_mix_start", "expert_mix_end"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected a probability in [0, 1]")
+        if self.lr_schedule not in ("constant", "linear"):
+            raise ValueError(f"algo.lr_schedule={self.lr_schedule!r}: expected 'constant' or 'linear'")
         if self.imitation_target not in ("action", "optimal_set"):
             raise ValueError(f"algo.imitation_target={self.imitation_target!r}: expected 'action' or 'optimal_set'")
+        if self.false_done_coef < 0:
+            raise ValueError(f"algo.false_done_coef={self.false_done_coef!r}: expected >= 0")
         if self.imitation_coef < 0:
             raise ValueError(f"algo.imitation_coef={self.imitation_coef!r}: expected >= 0")
         if self.dagger_replay < 0:

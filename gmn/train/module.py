@@ -172,6 +172,8 @@ class NavigationModule(L.LightningModule):
     def training_step(self, batch: Any, batch_idx: int) -> None:
         opt = self.optimizers()
         self.policy.eval()  # no dropout anywhere, but keep rollout and replay in one mode
+        for group in opt.param_groups:  # algo.lr_schedule, from the env-step counter
+            group["lr"] = self.algo.lr_at(self.env_steps)
         beta = self.algo.expert_mix(self.env_steps)
         storage, next_value, next_done, episodes = self.collector.collect(expert_mix=beta)
         adv, ret = upd.advantages(storage, next_value, next_done, self.algo)

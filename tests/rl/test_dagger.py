@@ -118,3 +118,27 @@ def test_optimal_masks_contain_the_expert_action(tiny_bench):
     for s in np.flatnonzero(d > 0)[:50]:
         for a in range(5):
             assert bool((masks[s] >> a) & 1) == (d[table[s, a]] == d[s] - 1)
+
+
+def test_linear_lr_schedule_reaches_zero_at_the_budget():
+    algo = AlgoConfig(lr=1e-3, total_env_steps=1000, lr_schedule="linear")
+    assert algo.lr_at(0) == pytest.approx(1e-3) and algo.lr_at(500) == pytest.approx(5e-4) and algo.lr_at(1000) == 0.0
+    assert AlgoConfig(lr=1e-3).lr_at(10**6) == pytest.approx(1e-3)
+    with pytest.raises(ValueError, match="lr_schedule"):
+        AlgoConfig(lr_schedule="cosine")
+
+
+def test_false_done_loss_penalises_done_only_where_it_is_wrong():
+    from gmn.rl.losses import false_done_loss
+
+    logits = torch.zeros(1, 2, 6)
+    logits[0, :, 5] = 3.0  # both rows lean to Done
+    wrong = false_done_loss(logits, torch.tensor([[0, 0]]), 5)  # the expert moves: Done is wrong
+    right = false_done_loss(logits, torch.tensor([[5, 5]]), 5)  # the expert says Done
+    p_done = torch.softmax(logits[0, 0], -1)[5]
+    torch.testing.assert_close(wrong, -torch.log(1 - p_done))
+    assert right == 0.0
+    terms = dagger_loss(logits, torch.zeros(1, 2), torch.tensor([[0, 0]]), torch.zeros(1, 2), 1.0, 0.0,
+                        false_done_coef=2.0)
+    ce = torch.nn.functional.cross_entropy(logits.reshape(-1, 6), torch.tensor([0, 0]))
+    torch.testing.assert_close(terms.policy, ce + 2.0 * wrong)
