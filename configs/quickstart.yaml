@@ -34,14 +34,12 @@ model:
     rollout_steps: 16
     total_env_steps: 160000         # ≈ 15 min of training on 2 cores (README, Measured figures)
     lr: 0.001
-    lr_schedule: linear             # to 0 at the budget
     gamma: 0.99
     gae_lambda: 1.0
     value_coef: 0.1                 # the critic only rides along (an RL fine-tune would start from it)
     max_grad_norm: 10.0
     imitation_coef: 1.0
     imitation_target: optimal_set   # −log Σ π over every shortest-path action (turn ties are not in the frame)
-    false_done_coef: 1.0            # premature Done was 27–40 % of val episodes without it (README)
     expert_mix_start: 1.0
     expert_mix_end: 0.0
     expert_mix_steps: 50000         # β: the expert drives at first, the policy alone after 50 k env steps
