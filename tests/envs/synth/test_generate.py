@@ -118,7 +118,11 @@ def test_visible_objects_are_near_and_every_object_findable(root):
 
 
 def test_same_seed_same_bytes_resume_and_regenerate_unfinished(root, tmp_path):
-    # A crash before metadata.json was written leaves an unfinished folder and a stale tmp dir.
+    # A crash before metadata.json was written leaves an unfinished folder and a stale tmp dir in a
+    # folder the generator had claimed (its marker is written before the first scene).
+    from gmn.envs.synth.generate import MARKER
+
+    (tmp_path / MARKER).write_text("{}")
     half = tmp_path / "FloorPlan401"
     half.mkdir()
     (half / "graph.json").write_text("{broken")
