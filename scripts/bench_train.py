@@ -35,8 +35,10 @@ from gmn.train.config import AlgoConfig
 class _Runner:
     """One config's policy, envs and optimiser; ``old`` = step-loop replay + HDF5 reads."""
 
-    def __init__(self, config: ModelConfig, data_dir: str, num_envs: int, steps: int, old: bool) -> None:
+    def __init__(self, config: ModelConfig, data_dir: str, num_envs: int, steps: int, old: bool,
+                 dagger_replay: int | None = None) -> None:
         torch.manual_seed(0)
+        self.dagger_replay = dagger_replay  # None: the A2C step; K: a DAgger step + K replayed rollouts
         self.policy = build_policy(config)
         kw = {"data_dir": data_dir, "split": "train", "max_steps": 30, "obs_source": "hdf5" if old else "memory"}
         self.envs = make_vector_env(kw, num_envs, seed=0)
@@ -49,15 +51,20 @@ class _Runner:
 
     def iteration(self, record: bool) -> None:
         t0 = time.perf_counter()
-        st, next_value, next_done, _ = self.col.collect()
+        st, next_value, next_done, _ = self.col.collect(expert_mix=0.0 if self.dagger_replay is None else 0.5)
         t1 = time.perf_counter()
         adv, ret = upd.advantages(st, next_value, next_done, self.algo)
-        logits, values, _ = self.replay(st.obs, st.actions, st.dones, st.state0)
-        terms = a2c_loss(logits, values, st.actions, adv, ret, self.algo.entropy_coef, self.algo.value_coef)
-        self.opt.zero_grad()
-        terms.loss.backward()
-        torch.nn.utils.clip_grad_norm_(self.policy.parameters(), 100.0)
-        self.opt.step()
+        algo = AlgoConfig(algorithm="dagger", imitation_coef=1.0, imitation_target="optimal_set")
+        for _ in range(1 if self.dagger_replay is None else 1 + self.dagger_replay):  # a replay: one more fwd + bwd
+            if self.dagger_replay is None:
+                logits, values, _ = self.replay(st.obs, st.actions, st.dones, st.state0)
+                loss = a2c_loss(logits, values, st.actions, adv, ret, self.algo.entropy_coef, self.algo.value_coef).loss
+            else:
+                loss = upd.dagger_step(self.policy, st, ret, algo)[0].loss
+            self.opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.policy.parameters(), 100.0)
+            self.opt.step()
         t2 = time.perf_counter()
         if record:  # the first iteration warms up allocators and caches
             self.times.append(t2 - t0)
@@ -71,10 +78,15 @@ class _Runner:
                 "update_s": statistics.median(self.t_upd)}
 
 
-def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int) -> list[dict]:
-    """Old and new training step of one config, alternating iterations so load drifts hit both."""
-    runners = {"old": _Runner(config, data_dir, num_envs, steps, old=True),
-               "new": _Runner(config, data_dir, num_envs, steps, old=False)}
+def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int,
+          dagger_replay: int | None = None) -> list[dict]:
+    """Old and new training step of one config, alternating iterations so load drifts hit both;
+    with ``dagger_replay`` also the DAgger step the quickstart trains with."""
+    runners = {"old (A2C)": _Runner(config, data_dir, num_envs, steps, old=True),
+               "new (A2C)": _Runner(config, data_dir, num_envs, steps, old=False)}
+    if dagger_replay is not None:
+        runners[f"new (DAgger, {dagger_replay} replay)"] = _Runner(config, data_dir, num_envs, steps, old=False,
+                                                                   dagger_replay=dagger_replay)
     for i in range(iters + 1):
         for r in runners.values():
             r.iteration(record=i > 0)
@@ -92,7 +104,7 @@ def main() -> None:
     qs = yaml.safe_load(open("configs/quickstart.yaml"))["model"]
     a = qs["algo"]
     rows = bench(f"quickstart ({a['num_envs']} envs × {a['rollout_steps']} steps)", ModelConfig(**qs["config"]),
-                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters)
+                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters, dagger_replay=a.get("dagger_replay", 0))
     if not args.skip_paper:
         for seq, mode in [("mamba", "window"), ("mamba", "stream"), ("transformer", "window")]:
             cfg = ModelConfig(sequence_model=seq, memory_mode=mode)  # paper size: d 256, T 35, LSTM 2×512
