@@ -275,7 +275,6 @@ class OfflineScene:
         self._datasets: dict[str, dict[str, object]] = {}
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
-        self._experts: dict[str, np.ndarray] = {}
         self._optimal: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
         self._valid_targets: tuple[str, ...] | None = None
@@ -569,16 +568,9 @@ class OfflineScene:
         nearest the target (ties go to the lowest action index, so MoveAhead first); Done where
         the target cannot be reached. Labels for imitation (DAgger) and the oracle agent; cached.
         """
-        cached = self._experts.get(category)
-        if cached is not None:
-            return cached
-        d = self.distances(category).astype(np.int64)  # (S,)
-        nxt = d[self.transition_table]  # (S, 5): distance after each move
-        nxt = np.where(nxt < 0, np.iinfo(np.int64).max, nxt)
-        act = np.argmin(nxt, axis=1)  # first minimum: lowest action index
-        act = np.where(d > 0, act, len(ACTIONS) - 1)  # Done at goals and where unreachable
+        mask = self.optimal_actions(category)  # (S,) bit masks, never 0
+        act = np.log2(mask & -mask).astype(np.int64)  # index of the lowest set bit
         act.setflags(write=False)
-        self._experts[category] = act
         return act
 
     def optimal_actions(self, category: str) -> np.ndarray:

@@ -26,7 +26,7 @@ from torch import Tensor, nn
 from gmn.models.config import ModelConfig
 from gmn.models.fusion import Fusion, TargetAttention
 from gmn.models.spatial import SpatialGraph
-from gmn.models.state import PolicyState, field_shapes
+from gmn.models.state import PolicyState, field_shapes, reset_rows
 from gmn.models.temporal import TemporalScan, push
 from gmn.observation import DET_FEATURE_DIM, RESNET_SHAPE
 
@@ -189,7 +189,7 @@ class GraphMambaNavPolicy(nn.Module):
         c = state0.lstm_c.transpose(0, 1)
         outs = []
         for t in range(length):
-            k = keep[t].view(1, batch, 1)
+            k = keep[t].view(1, batch, 1)  # h, c are (layers, B, H) here: batch is dim 1
             out, (h, c) = self.lstm(z[t:t + 1], (h * k, c * k))  # out (1, B, H)
             outs.append(out)
         out = torch.cat(outs, 0)  # (L, B, H)
@@ -220,16 +220,12 @@ class GraphMambaNavPolicy(nn.Module):
         (memory, valid, conv, ssm) and what the attention reads at every step, flattened to
         (L·B, N, T, d) and (L·B, T). ``window`` pushes in the loop and rescans every step's window
         in one batched scan afterwards (the windows are independent given the memory)."""
-        length, batch = keep.shape
+        length = keep.shape[0]
         temporal = self.temporal
         batched_window = temporal.config.temporal_scan and temporal.config.memory_mode == "window"
         reads, valids = [], []
         for t in range(length):
-            k = keep[t]
-            memory = memory * k.view(batch, 1, 1, 1)
-            valid = valid * k.view(batch, 1)
-            conv = conv * k.view(batch, *([1] * (conv.dim() - 1)))
-            ssm = ssm * k.view(batch, *([1] * (ssm.dim() - 1)))
+            memory, valid, conv, ssm = (reset_rows(x_, keep[t]) for x_ in (memory, valid, conv, ssm))
             if batched_window:
                 memory, valid = push(memory, valid, x[t])
                 read = memory

@@ -82,6 +82,11 @@ def state_spec(config: ModelConfig, batch_size: int, num_nodes: Optional[int] = 
     return [StateField(name, shapes[name], torch.float32, 0.0) for name in FIELDS if 0 not in shapes[name][1:]]
 
 
+def reset_rows(t: Tensor, keep: Tensor) -> Tensor:
+    """t (B, ...) × keep (B,) broadcast over the trailing dims: the one episode-start rule."""
+    return t * keep.view(-1, *([1] * (t.dim() - 1)))
+
+
 class PolicyState(NamedTuple):
     """Recurrent state of ``GraphMambaNavPolicy`` (see the module docstring for shapes)."""
 
@@ -114,7 +119,7 @@ class PolicyState(NamedTuple):
     def reset(self, done: Tensor) -> "PolicyState":
         """state · (1 - done) per batch row; done (B,) float or bool, 1 = a new episode starts. Pure."""
         keep = 1.0 - done.to(self.lstm_h.dtype)
-        return PolicyState(*(t * keep.view(-1, *([1] * (t.dim() - 1))) for t in self))
+        return PolicyState(*(reset_rows(t, keep) for t in self))
 
     def with_action(self, action: Tensor) -> "PolicyState":
         """New state whose prev_action is the one-hot of action (B,) int64. Pure."""

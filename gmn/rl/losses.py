@@ -83,8 +83,9 @@ def imitation_loss(logits: torch.Tensor, expert: torch.Tensor, optimal_mask: tor
     logits = logits.float()
     if optimal_mask is None:
         return torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), expert.reshape(-1))
-    bits = (optimal_mask.unsqueeze(-1) >> torch.arange(logits.shape[-1], device=logits.device)) & 1  # (S, E, A)
-    allowed = bits.bool() | (optimal_mask == 0).unsqueeze(-1) & (torch.arange(logits.shape[-1], device=logits.device) == expert.unsqueeze(-1))
+    actions = torch.arange(logits.shape[-1], device=logits.device)
+    # The optimal set, always with the expert's own action in it (a mask of 0: no set was given).
+    allowed = ((optimal_mask.unsqueeze(-1) >> actions) & 1).bool() | (actions == expert.unsqueeze(-1))  # (S, E, A)
     masked = logits.masked_fill(~allowed, float("-inf"))
     return (torch.logsumexp(logits, -1) - torch.logsumexp(masked, -1)).mean()
 

@@ -73,8 +73,9 @@ class RolloutCollector:
             action = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)  # (E,)
             expert_t, mask_t = self.next_expert, self.next_mask
             if expert_mix > 0.0:
-                use = (torch.rand(self.num_envs, generator=self.generator) < expert_mix) & (expert_t.cpu() >= 0)
-                action = torch.where(use, expert_t.cpu(), action)
+                expert_cpu = expert_t.cpu()
+                use = (torch.rand(self.num_envs, generator=self.generator) < expert_mix) & (expert_cpu >= 0)
+                action = torch.where(use, expert_cpu, action)
             logp = Categorical(probs=probs).log_prob(action)
             action = action.to(self.device)
             state = state.with_action(action)
