@@ -8,9 +8,11 @@ steps, replays the rollout with backprop through time and steps Adam — exactly
 use fewer envs and shorter rollouts than training would (CPU time), which the table states.
 
 Old and new side by side, in one run and interleaved iteration by iteration: ``old`` replays the
-rollout as the literal step loop (``forward_sequence_steps``) and reads every observation from
-HDF5 (``env.obs_source='hdf5'``); ``new`` runs the encoder over all L·B steps at once
-(``forward_sequence``) and reads the in-memory observation table.
+rollout as the literal step loop (``forward_sequence_steps``), reads every observation from
+HDF5 (``env.obs_source='hdf5'``) and runs Mamba's recurrence as PyTorch ops (``GMN_FUSED_SCAN=0``);
+``new`` runs the encoder over all L·B steps at once and the stream memory as one scan per layer
+(``forward_sequence``), reads the in-memory observation table and uses the fused CPU selective
+scan (``gmn.models.selective_scan``).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ class _Runner:
     def __init__(self, config: ModelConfig, data_dir: str, num_envs: int, steps: int, old: bool,
                  dagger_replay: int | None = None) -> None:
         torch.manual_seed(0)
+        self.old = old
         self.dagger_replay = dagger_replay  # None: the A2C step; K: a DAgger step + K replayed rollouts
         self.policy = build_policy(config)
         kw = {"data_dir": data_dir, "split": "train", "max_steps": 30, "obs_source": "hdf5" if old else "memory"}
@@ -50,6 +53,7 @@ class _Runner:
         self.times, self.t_roll, self.t_upd = [], [], []
 
     def iteration(self, record: bool) -> None:
+        os.environ["GMN_FUSED_SCAN"] = "0" if self.old else "1"  # read by Mamba at every call
         t0 = time.perf_counter()
         st, next_value, next_done, _ = self.col.collect(expert_mix=0.0 if self.dagger_replay is None else 0.5)
         t1 = time.perf_counter()

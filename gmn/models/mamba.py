@@ -14,6 +14,11 @@ mamba-ssm. Unlike mamba-ssm:
   traces and exports to ONNX.
 - ``scan(x, state, valid)`` continues from a given ``(conv_state, ssm_state)`` and returns the final
   state, so a sequence can be split anywhere between ``scan`` and ``step`` calls.
+- ``scan(..., keep=)`` (B, L) resets the carried state before token t where keep = 0 (conv inputs
+  and SSM state alike), so one scan replays a rollout whose episodes end mid-sequence — exactly
+  the loop of ``state × keep_t`` then ``step``.
+- On CPU, outside tracing, the recurrence itself runs in ``gmn.models.selective_scan`` (a fused C
+  loop, forward and backward; ~10× the eager loop at a training batch) when it could be built.
 - ``valid`` (B, L) marks real tokens; a token with ``valid = 0`` is zeroed at the input and its
   step size Δ is set to 0, so the SSM state passes it unchanged (exp(0·A) = 1, Δ·B·u = 0) and its
   output is 0. Leading invalid tokens (unfilled FIFO slots) are therefore exactly equivalent to the
@@ -28,6 +33,8 @@ from typing import NamedTuple, Optional
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+from gmn.models import selective_scan as fused_scan
 
 try:  # optional fused kernel (pip install gmn[mamba]); it needs CUDA.
     from mamba_ssm.ops.selective_scan_interface import selective_scan_fn as _fused_selective_scan
@@ -165,20 +172,21 @@ class Mamba(nn.Module):
 
     def scan(
         self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None, *,
-        method: str = "auto",
+        keep: Optional[Tensor] = None, method: str = "auto",
     ) -> tuple[Tensor, MambaState]:
         """Scan x (B, L, d_model) from ``state`` (zero if None); returns (y (B, L, d_model), final state).
 
         ``valid`` (B, L) float/bool: tokens with 0 are skipped (see module docstring).
-        ``method``: ``"sequential"`` (the reference loop), ``"fast"`` (``linear_scan``) or
-        ``"auto"``: fast while tracing (the ONNX export) when (B, L, d_inner, d_state) has at
-        most ``FAST_SCAN_MAX_ELEMENTS`` elements, the reference loop otherwise. *Why only for the
-        traced graph*: the gain is in onnxruntime's per-op cost; in PyTorch eager the reference
-        loop is as fast at batch 1 and twice as fast at batch 16 (measured, one core), and
-        training keeps its exact float behaviour and memory profile.
+        ``keep`` (B, L) float/bool: 0 resets the carried state (conv and SSM) before token t.
+        ``method``: ``"sequential"`` (the PyTorch reference loop), ``"fast"`` (``linear_scan``),
+        ``"fused"`` (``selective_scan``, CPU float32) or ``"auto"``: fused on CPU outside tracing
+        when the kernel is available; while tracing (the ONNX export) fast when (B, L, d_inner,
+        d_state) has at most ``FAST_SCAN_MAX_ELEMENTS`` elements; the reference loop otherwise.
+        *Why linear_scan only for the traced graph*: its gain is in onnxruntime's per-op cost; in
+        PyTorch eager the reference loop is as fast at batch 1 and twice as fast at batch 16.
         """
-        if method not in ("auto", "fast", "sequential"):
-            raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast' or 'sequential'")
+        if method not in ("auto", "fast", "sequential", "fused"):
+            raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast', 'sequential' or 'fused'")
         batch, length, _ = x.shape
         fresh = state is None  # the fused kernel has no initial-state input
         if valid is not None:
@@ -191,8 +199,13 @@ class Mamba(nn.Module):
             u_pad = F.pad(u, (0, 0, self.d_conv - 1, 0))  # (B, L + d_conv - 1, d_inner)
         else:
             u_pad = torch.cat([state.conv, u], dim=1)
-        new_conv = u_pad[:, -(self.d_conv - 1):]  # (B, d_conv - 1, d_inner)
-        u = self.act(self._causal_conv(u_pad))  # (B, L, d_inner)
+        if keep is None:
+            new_conv = u_pad[:, -(self.d_conv - 1):]  # (B, d_conv - 1, d_inner)
+            u = self.act(self._causal_conv(u_pad))  # (B, L, d_inner)
+        else:
+            keep = keep.to(x.dtype)
+            u, new_conv = self._causal_conv_reset(u_pad, keep)
+            u = self.act(u)
 
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
         dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (B, L, d_inner)
@@ -200,7 +213,7 @@ class Mamba(nn.Module):
             dt = dt * valid.unsqueeze(-1)  # Δ = 0: state passes the token unchanged
         A = -torch.exp(self.A_log.float())  # (d_inner, d_state)
 
-        if fresh and method == "auto" and self._fused_ok(x):
+        if fresh and keep is None and method == "auto" and self._fused_ok(x):
             y, last = _fused_selective_scan(
                 u.transpose(1, 2).contiguous(), dt.transpose(1, 2).contiguous(), A, B.transpose(1, 2).contiguous(),
                 C.transpose(1, 2).contiguous(), self.D.float(), z=z.transpose(1, 2).contiguous(), delta_bias=None,
@@ -213,9 +226,14 @@ class Mamba(nn.Module):
         At = A.t()  # (d_state, d_inner)
         if method == "auto":
             small = batch * length * self.d_inner * self.d_state <= FAST_SCAN_MAX_ELEMENTS
-            method = "fast" if small and torch.jit.is_tracing() else "sequential"
-        if method == "fast":
+            method = ("fused" if self._fused_cpu_ok(x) else
+                      "fast" if small and torch.jit.is_tracing() else "sequential")
+        if method == "fused":
+            y, h = fused_scan.selective_scan(u, dt, At, B, C, None if fresh else state.ssm, keep)
+        elif method == "fast":
             decay = torch.exp(dt.unsqueeze(2) * At)  # (B, L, d_state, d_inner)
+            if keep is not None:
+                decay = decay * keep.view(batch, length, 1, 1)  # the reset zeroes the carried state
             drive = dtu.unsqueeze(2) * B.unsqueeze(-1)  # (B, L, d_state, d_inner)
             hs = linear_scan(decay, drive, None if fresh else state.ssm)  # (B, L, d_state, d_inner)
             y = (C.unsqueeze(2) @ hs).squeeze(2)  # Σ_n C_n h_n: (B, L, d_inner)
@@ -226,6 +244,8 @@ class Mamba(nn.Module):
             h = u.new_zeros(batch, self.d_state, self.d_inner) if fresh else state.ssm
             ys = []
             for t in range(length):
+                if keep is not None:
+                    h = h * keep[:, t].view(batch, 1, 1)
                 h = torch.exp(dt[:, t].unsqueeze(1) * At) * h + dtu[:, t].unsqueeze(1) * B[:, t].unsqueeze(-1)
                 ys.append(torch.einsum("bnd,bn->bd", h, C[:, t]))
             y = torch.stack(ys, dim=1)  # (B, L, d_inner)
@@ -247,6 +267,30 @@ class Mamba(nn.Module):
         else:
             out = F.conv1d(u_pad.transpose(1, 2), self.conv1d.weight, None, groups=self.d_inner).transpose(1, 2)
         return out if self.conv1d.bias is None else out + self.conv1d.bias
+
+    def _causal_conv_reset(self, u_pad: Tensor, keep: Tensor) -> tuple[Tensor, Tensor]:
+        """``_causal_conv`` where keep (B, L) = 0 drops every input before token t from its window
+        (an episode start), and the conv state after the last token. An input k tokens back
+        survives while keep_{t-k+1} … keep_t are all 1. Returns (B, L, d_inner), (B, d_conv - 1, d_inner)."""
+        length, k_size = keep.shape[1], self.d_conv
+        w = self.conv1d.weight[:, 0, :]  # (d_inner, d_conv)
+        keep_pad = F.pad(keep, (k_size - 1, 0), value=1.0)  # (B, L + d_conv - 1); the carried inputs see keep_0..
+        alive = [None]  # alive[k] (B, L, 1): does the input k tokens back belong to token t's episode?
+        for k in range(1, k_size):
+            step = keep_pad[:, k_size - k:k_size - k + length].unsqueeze(-1)
+            alive.append(step if alive[-1] is None else alive[-1] * step)
+        out = u_pad[:, k_size - 1:] * w[:, k_size - 1]
+        for j in range(k_size - 1):  # window slot j holds the input d_conv - 1 - j tokens back
+            out = out + u_pad[:, j:j + length] * w[:, j] * alive[k_size - 1 - j]
+        if self.conv1d.bias is not None:
+            out = out + self.conv1d.bias
+        tail = [u_pad[:, length + j - 1:length + j] * (1.0 if alive[k_size - 1 - j] is None else alive[k_size - 1 - j][:, -1:])
+                for j in range(1, k_size)]
+        return out, torch.cat(tail, dim=1)
+
+    def _fused_cpu_ok(self, x: Tensor) -> bool:
+        return (x.device.type == "cpu" and x.dtype == torch.float32 and not torch.jit.is_tracing()
+                and not torch.compiler.is_compiling() and fused_scan.available())
 
     def scan_ref(
         self, x: Tensor, state: Optional[MambaState] = None, valid: Optional[Tensor] = None
@@ -277,6 +321,13 @@ class Mamba(nn.Module):
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
         dt = softplus(dt @ self.dt_proj.weight.t() + self.dt_proj.bias)  # (*, d_inner)
         At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
-        h = torch.exp(dt.unsqueeze(-2) * At) * state.ssm + (dt * u).unsqueeze(-2) * B.unsqueeze(-1)  # (*, d_state, d_inner)
-        y = ((C.unsqueeze(-2) @ h).squeeze(-2) + u * self.D) * self.act(z)  # Σ_n C_n h_n: (*, d_inner)
+        if self._fused_cpu_ok(x):  # eager rollouts: one fused pass over h instead of ~6 ops
+            lead, s, d = u.shape[:-1], self.d_state, self.d_inner
+            y, h = fused_scan.selective_scan(u.reshape(-1, 1, d), dt.reshape(-1, 1, d), At, B.reshape(-1, 1, s),
+                                             C.reshape(-1, 1, s), state.ssm.reshape(-1, s, d))
+            y, h = y.view(*lead, d), h.view(*lead, s, d)
+        else:
+            h = torch.exp(dt.unsqueeze(-2) * At) * state.ssm + (dt * u).unsqueeze(-2) * B.unsqueeze(-1)  # (*, d_state, d_inner)
+            y = (C.unsqueeze(-2) @ h).squeeze(-2)  # Σ_n C_n h_n: (*, d_inner)
+        y = (y + u * self.D) * self.act(z)
         return self.out_proj(y), MambaState(window[..., 1:, :], h)

@@ -218,24 +218,30 @@ class GraphMambaNavPolicy(nn.Module):
     def _temporal_sequence(self, x: Tensor, keep: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
         """The temporal scan over a rollout: x (L, B, N, d), keep (L, B). Returns the final
         (memory, valid, conv, ssm) and what the attention reads at every step, flattened to
-        (L·B, N, T, d) and (L·B, T). ``window`` pushes in the loop and rescans every step's window
-        in one batched scan afterwards (the windows are independent given the memory)."""
+        (L·B, N, T, d) and (L·B, T). ``stream`` scans every track over all L steps first
+        (``TemporalScan.scan_stream``, resets from keep) and the loop only pushes its outputs;
+        ``window`` pushes in the loop and rescans every step's window in one batched scan afterwards
+        (the windows are independent given the memory); ``write_back`` steps the module."""
         length = keep.shape[0]
         temporal = self.temporal
-        batched_window = temporal.config.temporal_scan and temporal.config.memory_mode == "window"
+        mode = temporal.config.memory_mode if temporal.config.temporal_scan else "raw"
+        batched = mode in ("window", "stream")
+        if mode == "stream":  # the scan of every track over all L steps at once; the loop only pushes
+            x, conv, ssm = temporal.scan_stream(x, keep, conv, ssm)
         reads, valids = [], []
         for t in range(length):
-            memory, valid, conv, ssm = (reset_rows(x_, keep[t]) for x_ in (memory, valid, conv, ssm))
-            if batched_window:
+            if batched:
+                memory, valid = (reset_rows(x_, keep[t]) for x_ in (memory, valid))
                 memory, valid = push(memory, valid, x[t])
                 read = memory
             else:
+                memory, valid, conv, ssm = (reset_rows(x_, keep[t]) for x_ in (memory, valid, conv, ssm))
                 read, memory, valid, conv, ssm = temporal(x[t], memory, valid, conv, ssm)
             reads.append(read)
             valids.append(valid)
         read = torch.stack(reads).flatten(0, 1)  # (L·B, N, T, d)
         read_valid = torch.stack(valids).flatten(0, 1)  # (L·B, T)
-        if batched_window:
+        if mode == "window":
             read = temporal.scan(read, read_valid)
         return memory, valid, conv, ssm, read, read_valid
 

@@ -89,6 +89,26 @@ class TemporalScan(nn.Module):
             new_ssm.append(state.ssm)
         return self.norm_out(u), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
 
+    def scan_stream(self, x: Tensor, keep: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``scan_step`` over a whole rollout at once: x (L, B, N, d) = X_t of every step, keep (L, B)
+        (0 = the state resets before step t); conv, ssm the stream states before step 0 (shapes of
+        ``scan_step``). Returns (y (L, B, N, d), conv, ssm after the last step).
+
+        Each layer is causal per track, so layer ℓ's outputs for all L steps are one ``Mamba.scan``
+        of layer ℓ-1's (B·N tracks of length L, resets as ``keep``), not L single steps."""
+        length, b, n, d = x.shape
+        u = x.permute(1, 2, 0, 3).reshape(b * n, length, d)  # the B·N tracks, (B·N, L, d)
+        keep_tracks = keep.t().unsqueeze(1).expand(b, n, length).reshape(b * n, length)  # (B·N, L)
+        new_conv, new_ssm = [], []
+        for layer, (norm, mixer) in enumerate(zip(self.norms, self.mixers)):
+            state = MambaState(conv[:, layer].reshape(b * n, *conv.shape[3:]), ssm[:, layer].reshape(b * n, *ssm.shape[3:]))
+            y, state = mixer.scan(norm(u), state, keep=keep_tracks)
+            u = u + y
+            new_conv.append(state.conv.view(b, n, *conv.shape[3:]))
+            new_ssm.append(state.ssm.view(b, n, *ssm.shape[3:]))
+        y = self.norm_out(u).view(b, n, length, d).permute(2, 0, 1, 3)  # (L, B, N, d)
+        return y, torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
+
     def forward(self, x: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
         """x (B, N, d) = X_t. Returns (attended (B, N, T, d), memory, valid, conv, ssm) — the new state."""
         mode = self.config.memory_mode

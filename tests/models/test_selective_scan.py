@@ -1,0 +1,119 @@
+"""The fused CPU selective scan == the PyTorch reference recurrence (values and gradients), the
+Mamba scan with episode resets (keep) == the loop of reset + step, and the fallback without a
+compiler."""
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from gmn.models import selective_scan as fused
+from gmn.models.mamba import Mamba
+
+pytestmark = pytest.mark.skipif(not fused.available(), reason="no C compiler for the fused scan")
+
+
+def reference(u, dt, At, Bm, Cm, h0=None, keep=None):
+    """h_t = keep_t · exp(Δ_t A) h_{t-1} + Δ_t u_t B_t ; y_t = Σ_n C_t[n] h_t[n] — literally."""
+    h = torch.zeros(u.shape[0], *At.shape) if h0 is None else h0
+    ys = []
+    for t in range(u.shape[1]):
+        if keep is not None:
+            h = h * keep[:, t].view(-1, 1, 1)
+        h = torch.exp(dt[:, t].unsqueeze(1) * At) * h + (dt[:, t] * u[:, t]).unsqueeze(1) * Bm[:, t].unsqueeze(-1)
+        ys.append(torch.einsum("bnd,bn->bd", h, Cm[:, t]))
+    return torch.stack(ys, 1), h
+
+
+@pytest.mark.parametrize("batch,length,d_state,d_inner,with_h0,with_keep", [
+    (1, 1, 1, 1, False, False), (3, 7, 4, 10, False, False), (5, 9, 16, 33, True, True), (4, 22, 16, 128, True, False),
+])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fused_equals_reference_values_and_gradients(batch, length, d_state, d_inner, with_h0, with_keep, threads):
+    torch.manual_seed(batch * 100 + length)
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        u = torch.randn(batch, length, d_inner, requires_grad=True)
+        dt = (torch.rand(batch, length, d_inner) * 0.5).requires_grad_()
+        At = (-torch.rand(d_state, d_inner) * 5 - 0.01).requires_grad_()
+        Bm = torch.randn(batch, length, d_state, requires_grad=True)
+        Cm = torch.randn(batch, length, d_state, requires_grad=True)
+        h0 = torch.randn(batch, d_state, d_inner, requires_grad=True) if with_h0 else None
+        keep = (torch.rand(batch, length) > 0.3).float() if with_keep else None
+        inputs = [u, dt, At, Bm, Cm] + ([h0] if with_h0 else [])
+        y_ref, h_ref = reference(u, dt, At, Bm, Cm, h0, keep)
+        y, h = fused.selective_scan(u, dt, At, Bm, Cm, h0, keep)
+        torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(h, h_ref, atol=1e-5, rtol=1e-5)
+        gy, gh = torch.randn_like(y), torch.randn_like(h)
+        g_ref = torch.autograd.grad((y_ref * gy).sum() + (h_ref * gh).sum(), inputs)
+        g = torch.autograd.grad((y * gy).sum() + (h * gh).sum(), inputs)
+        for name, a, b in zip(["u", "dt", "A", "B", "C", "h0"], g, g_ref):
+            torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4, msg=lambda m: f"d{name}: {m}")
+    finally:
+        torch.set_num_threads(old)
+
+
+def test_fused_rejects_other_dtypes():
+    x = torch.zeros(1, 2, 3, dtype=torch.float64)
+    with pytest.raises(ValueError, match="float32 CPU"):
+        fused.selective_scan(x, x, torch.zeros(2, 3), torch.zeros(1, 2, 2), torch.zeros(1, 2, 2))
+
+
+@pytest.mark.parametrize("method", ["fused", "sequential", "fast"])
+def test_scan_with_resets_equals_reset_then_step_loop(method):
+    """keep_t = 0 resets conv inputs and SSM state before token t: one scan == the rollout loop."""
+    torch.manual_seed(3)
+    m = Mamba(16, expand=2, d_conv=4)
+    batch, length = 4, 12
+    x = torch.randn(batch, length, 16)
+    keep = torch.ones(batch, length)
+    keep[0, 3] = keep[1, 1] = keep[1, 2] = keep[2, 11] = keep[3, 0] = 0  # resets anywhere, back to back too
+    state0 = m.init_state(batch)
+    state0 = type(state0)(torch.randn_like(state0.conv), torch.randn_like(state0.ssm))
+    y, final = m.scan(x, state0, keep=keep, method=method)
+    state, ys = state0, []
+    for t in range(length):
+        k = keep[:, t]
+        state = type(state)(state.conv * k.view(-1, 1, 1), state.ssm * k.view(-1, 1, 1))
+        y_t, state = m.step(x[:, t], state)
+        ys.append(y_t)
+    torch.testing.assert_close(y, torch.stack(ys, 1), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(final.conv, state.conv, atol=1e-6, rtol=0)
+    torch.testing.assert_close(final.ssm, state.ssm, atol=1e-5, rtol=1e-5)
+
+
+def test_mamba_fused_and_reference_gradients_agree():
+    torch.manual_seed(4)
+    m = Mamba(24, expand=2)
+    x = torch.randn(3, 10, 24, requires_grad=True)
+    grads = []
+    for method in ("sequential", "fused"):
+        y, state = m.scan(x, None, method=method)
+        params = [x, m.A_log, m.in_proj.weight, m.dt_proj.bias]
+        grads.append(torch.autograd.grad(y.square().sum() + state.ssm.sum(), params))
+    for a, b in zip(*grads):
+        torch.testing.assert_close(b, a, atol=1e-4, rtol=1e-4)
+
+
+def test_without_a_compiler_mamba_falls_back_with_a_warning(tmp_path):
+    code = (
+        "import warnings, torch\n"
+        "from gmn.models import selective_scan as f\n"
+        "from gmn.models.mamba import Mamba\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    ok = f.available()\n"
+        "assert not ok and any('could not be built' in str(x.message) for x in w), w\n"
+        "y = Mamba(8)(torch.randn(2, 5, 8))\n"  # the PyTorch loop still runs
+        "assert y.shape == (2, 5, 8)\n"
+    )
+    env = {"GMN_KERNEL_CACHE": str(tmp_path), "CC": str(tmp_path / "no-such-compiler"), "PATH": "/usr/bin:/bin"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
+
+
+def test_disabled_by_environment(monkeypatch):
+    monkeypatch.setenv("GMN_FUSED_SCAN", "0")
+    assert not fused.available()
