@@ -57,6 +57,15 @@ def main(argv: list[str] | None = None) -> None:
     if cmd not in SUBCOMMANDS:
         raise SystemExit(f"gmn: unknown command {cmd!r}\n\n{_usage()}")
     target = SUBCOMMANDS[cmd]
+    if cmd == "quickstart":  # jsonargparse drops a function parameter named ``config``: parse it here
+        import argparse
+
+        from gmn.quickstart import quickstart
+
+        ap = argparse.ArgumentParser(prog="gmn quickstart", description=(quickstart.__doc__ or "").split("\n")[0])
+        ap.add_argument("--config", default="configs/quickstart.yaml", help="the LightningCLI YAML to run")
+        quickstart(ap.parse_args(rest).config)
+        return
     if isinstance(target, dict):
         if not rest or rest[0] not in target:
             raise SystemExit(f"gmn {cmd}: expected one of {sorted(target)}")

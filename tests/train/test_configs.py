@@ -65,3 +65,15 @@ def test_model_config_error_names_the_key():
         ModelConfig(memory_mode="sideways")
     with pytest.raises(ValueError, match="memory_length"):
         ModelConfig(memory_length=0)
+
+
+def test_gmn_quickstart_passes_its_config_flag(monkeypatch):
+    """``gmn quickstart --config X`` runs X (jsonargparse alone would drop a parameter named config)."""
+    import gmn.quickstart
+    from gmn.cli import main
+
+    seen = []
+    monkeypatch.setattr(gmn.quickstart, "quickstart", lambda config="configs/quickstart.yaml": seen.append(config))
+    main(["quickstart", "--config", "configs/other.yaml"])
+    main(["quickstart"])
+    assert seen == ["configs/other.yaml", "configs/quickstart.yaml"]
