@@ -31,9 +31,19 @@ def fixed_episodes(data_dir: str, split: str, episodes_per_room_type: int, seed:
     path = Path(data_dir) / name
     if not os.access(data_dir, os.W_OK):
         path = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "gmn" / Path(data_dir).name / name
-    if not path.exists():
-        make_episodes(data_dir=data_dir, split=split, episodes_per_room_type=episodes_per_room_type, seed=seed,
-                      out=str(path), vocabulary=vocabulary)
+    if path.exists():
+        episodes = load_episodes(str(path))
+        from gmn.envs.scenes import list_scenes
+
+        scenes = set(list_scenes(data_dir, split))
+        stale = sorted({e["scene"] for e in episodes} - scenes)
+        if not stale:
+            return episodes
+        # The cache is derived data: a split that changed (e.g. regenerated with more scenes per
+        # type) makes it stale, so it is sampled again rather than replayed on the wrong scenes.
+        print(f"gmn: {path} lists scenes no longer in split {split!r} ({', '.join(stale[:4])}); sampling it again")
+    make_episodes(data_dir=data_dir, split=split, episodes_per_room_type=episodes_per_room_type, seed=seed,
+                  out=str(path), vocabulary=vocabulary)
     return load_episodes(str(path))
 
 

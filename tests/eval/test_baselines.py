@@ -98,3 +98,22 @@ def test_run_test_writes_every_row(two_runs, name):
         assert ov["SR"] == {"mean": 100.0, "std": 0.0} and ov["SPL"] == {"mean": 100.0, "std": 0.0}
     if name in ("ours_greedy", "oracle"):
         assert res[name]["runs"][0] == res[name]["runs"][-1]  # deterministic: run once
+
+
+def test_a_cached_episode_list_of_another_split_is_sampled_again(eval_data, tmp_path):
+    """The fixed-episode cache is derived data: one naming scenes no longer in the split (the data
+    was regenerated with another split) is replaced, not replayed on scenes the env does not have."""
+    import json
+    import shutil
+
+    data = tmp_path / "data"
+    shutil.copytree(eval_data, data, ignore=shutil.ignore_patterns("episodes_*.json"))
+    episodes = fixed_episodes(str(data), "test", 3, 0, "ai2thor")
+    path = data / "episodes_test_3per_room_seed0.json"
+    doc = json.loads(path.read_text())
+    for e in doc["episodes"]:
+        e["scene"] = "FloorPlan999"
+    path.write_text(json.dumps(doc))
+    again = fixed_episodes(str(data), "test", 3, 0, "ai2thor")
+    assert again == episodes
+    assert json.loads(path.read_text())["episodes"] == episodes
