@@ -78,6 +78,10 @@ class ObjectNavEnv(gym.Env):
             between episodes (``envs.set_attr("start_max_distance", k)``).
         render_mode: ``rgb_array`` (the frame from ``images.hdf5``, else a top-down map) or None.
         max_open_scenes: HDF5 files of at most this many scenes stay open (memory, file handles).
+        expert_labels: what ``info["expert_mask"]`` holds: ``shortest`` — the actions that start a
+            shortest path (``OfflineScene.optimal_actions``); ``approach`` — also MoveAhead at a goal
+            state when it reaches another goal state (``OfflineScene.approach_actions``).
+            ``info["expert_action"]`` is the shortest-path expert's either way.
         obs_source: ``memory`` (default): each scene's observations are read once into a per-process
             table (``OfflineScene.preload``), a step is an array lookup; ``hdf5``: one HDF5 read per
             step (no preload; for scenes too large to hold in memory).
@@ -102,6 +106,7 @@ class ObjectNavEnv(gym.Env):
         render_mode: str | None = None,
         max_open_scenes: int = 4,
         obs_source: str = "memory",
+        expert_labels: str = "shortest",
     ):
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
@@ -110,6 +115,9 @@ class ObjectNavEnv(gym.Env):
         if obs_source not in ("memory", "hdf5"):
             raise ValueError(f"obs_source must be 'memory' or 'hdf5', got {obs_source!r}")
         self.obs_source = obs_source
+        if expert_labels not in ("shortest", "approach"):
+            raise ValueError(f"expert_labels must be 'shortest' or 'approach', got {expert_labels!r}")
+        self.expert_labels = expert_labels
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.data_dir = Path(data_dir)
@@ -222,7 +230,7 @@ class ObjectNavEnv(gym.Env):
         self._state = scene.state_index(episode["start"])
         self._distance = scene.distances(target)
         self._expert = scene.expert_actions(target)
-        self._optimal = scene.optimal_actions(target)
+        self._optimal = scene.approach_actions(target) if self.expert_labels == "approach" else scene.optimal_actions(target)
         d0 = int(self._distance[self._state])
         if d0 < 0:
             raise ValueError(f"episode {episode!r}: target {target!r} is unreachable from start {episode['start']!r}")

@@ -276,6 +276,7 @@ class OfflineScene:
         self._h5_pid: int | None = None
         self._distances: dict[str, np.ndarray] = {}
         self._optimal: dict[str, np.ndarray] = {}
+        self._approach: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
         self._valid_targets: tuple[str, ...] | None = None
 
@@ -587,6 +588,22 @@ class OfflineScene:
         mask = np.where(d > 0, mask, 1 << (len(ACTIONS) - 1))  # Done at goals and where unreachable
         mask.setflags(write=False)
         self._optimal[category] = mask
+        return mask
+
+    def approach_actions(self, category: str) -> np.ndarray:
+        """``optimal_actions`` plus, at goal states, MoveAhead where it moves to another goal state:
+        the target stays visible and the agent gets closer, so Done may wait until the view leaves
+        no doubt (ending where MoveAhead is blocked or would lose the target). Imitation labels
+        (``expert_labels: approach``); the expert and the oracle still stop at the first goal. Cached."""
+        cached = self._approach.get(category)
+        if cached is not None:
+            return cached
+        d = self.distances(category)
+        ahead = self.transition_table[:, MOVE_AHEAD]
+        more = (d == 0) & (ahead != np.arange(len(d))) & (d[ahead] == 0)
+        mask = np.where(more, self.optimal_actions(category) | (1 << MOVE_AHEAD), self.optimal_actions(category))
+        mask.setflags(write=False)
+        self._approach[category] = mask
         return mask
 
     def shortest_path_length(self, state: str, category: str) -> int | None:

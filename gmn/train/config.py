@@ -127,6 +127,11 @@ class EnvConfig:
     obs_source: Literal["memory", "hdf5"] = "memory"
     """'memory': each scene's observations are read once into a per-process table (an array lookup
     per step; ``GMN_OBS_CACHE_MB`` bounds it, default 4096); 'hdf5': one HDF5 read per step (big scenes)."""
+    expert_labels: Literal["shortest", "approach"] = "shortest"
+    """Imitation labels (``info["expert_mask"]``, read by ``imitation_target: optimal_set``):
+    'shortest': every action that starts a shortest path, Done at the first state where the target
+    is visible; 'approach': at such a state MoveAhead too, while it keeps the target visible — the
+    policy may walk on until Done is unambiguous (docs/training.md)."""
     vectorization: Literal["sync", "async"] = "sync"
     """'sync': envs in this process (cheap offline data); 'async': one worker process per env."""
     shaping_coef: float = 0.0
@@ -143,6 +148,8 @@ class EnvConfig:
             raise ValueError(f"env.max_steps={self.max_steps!r}: expected an integer >= 1")
         if self.obs_source not in ("memory", "hdf5"):
             raise ValueError(f"env.obs_source={self.obs_source!r}: expected 'memory' or 'hdf5'")
+        if self.expert_labels not in ("shortest", "approach"):
+            raise ValueError(f"env.expert_labels={self.expert_labels!r}: expected 'shortest' or 'approach'")
         if self.vectorization not in ("sync", "async"):
             raise ValueError(f"env.vectorization={self.vectorization!r}: expected 'sync' or 'async'")
         if self.curriculum_start is not None and self.curriculum_start < 1:

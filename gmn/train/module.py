@@ -76,6 +76,7 @@ class NavigationModule(L.LightningModule):
             kw["room_types"] = list(self.env_cfg.room_types)
         if training:
             kw["max_steps"] = self.env_cfg.max_steps
+            kw["expert_labels"] = self.env_cfg.expert_labels
             kw["shaping_coef"] = self.env_cfg.shaping_coef
         elif self.env_cfg.eval_max_steps is not None:
             kw["max_steps"] = self.env_cfg.eval_max_steps

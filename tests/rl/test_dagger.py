@@ -120,6 +120,31 @@ def test_optimal_masks_contain_the_expert_action(tiny_bench):
             assert bool((masks[s] >> a) & 1) == (d[table[s, a]] == d[s] - 1)
 
 
+def test_approach_labels_add_moveahead_within_the_goal_region_only(tiny_bench):
+    env = ObjectNavEnv(str(tiny_bench), split="train", expert_labels="approach")
+    scene = env.scenes[env.scene_names[0]]
+    done_bit, ahead_bit = 1 << DONE, 1 << 0
+    added = 0
+    for target in candidate_targets(scene):
+        strict, approach = scene.optimal_actions(target), scene.approach_actions(target)
+        d, ahead = scene.distances(target), scene.transition_table[:, 0]
+        assert np.all(approach[d != 0] == strict[d != 0])  # outside the goal region: the shortest-path set
+        goal = np.flatnonzero(d == 0)
+        assert np.all(approach[goal] & done_bit)  # Done stays allowed at every goal state
+        walks_on = (ahead[goal] != goal) & (d[ahead[goal]] == 0)
+        assert np.array_equal((approach[goal] & ahead_bit) > 0, walks_on)
+        added += int(walks_on.sum())
+        # the expert (and so the oracle) still stops at the first goal state
+        assert np.all(scene.expert_actions(target)[goal] == DONE)
+    assert added > 0  # the tiny scene has goal states with a goal state ahead
+    target = candidate_targets(scene)[0]
+    start = scene.states[int(candidate_starts(scene, target)[0])]
+    _, info = env.reset(options={"episode": {"scene": scene.name, "target": target, "start": start}})
+    assert info["expert_mask"] == int(scene.approach_actions(target)[scene.state_index(start)])
+    with pytest.raises(ValueError, match="expert_labels"):
+        ObjectNavEnv(str(tiny_bench), split="train", expert_labels="nearest")
+
+
 def test_linear_lr_schedule_reaches_zero_at_the_budget():
     algo = AlgoConfig(lr=1e-3, total_env_steps=1000, lr_schedule="linear")
     assert algo.lr_at(0) == pytest.approx(1e-3) and algo.lr_at(500) == pytest.approx(5e-4) and algo.lr_at(1000) == 0.0
