@@ -1,5 +1,5 @@
 # The quickstart: the built-in benchmark on 2 CPU cores in under 30 minutes (`make quickstart`).
-# Generates data/quickstart on first use (4 room types × 8 small scenes: 5 train, 2 val, 1 test each),
+# Generates data/quickstart on first use (4 room types × 10 small scenes: 7 train, 2 val, 1 test each),
 # trains a small Graph-MambaNav (stream memory) by DAgger on the shortest-path expert (docs/training.md),
 # validates on the val scenes, and `gmn quickstart` then tests the best checkpoint on the held-out
 # test scenes beside the random, rule and oracle agents. What differs from the paper's config: see the README.
@@ -32,7 +32,7 @@ model:
     algorithm: dagger               # imitation of the shortest-path expert on the states the mixed policy visits
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 160000         # ≈ 15 min of training on 2 cores (README, Measured figures)
+    total_env_steps: 200000         # ≈ 14 min of training on 2 cores (README, Measured figures)
     lr: 0.001
     gamma: 0.99
     gae_lambda: 1.0
@@ -42,12 +42,12 @@ model:
     imitation_target: optimal_set   # −log Σ π over every shortest-path action (turn ties are not in the frame)
     expert_mix_start: 1.0
     expert_mix_end: 0.0
-    expert_mix_steps: 50000         # β: the expert drives at first, the policy alone after 50 k env steps
+    expert_mix_steps: 60000         # β: the expert drives at first, the policy alone after 60 k env steps
     dagger_replay: 1                # one more gradient step per rollout on a past rollout
     dagger_buffer: 16
   env:
     data_dir: data/quickstart
-    synth_scenes_per_type: 8
+    synth_scenes_per_type: 10
     synth_room_size: [2.0, 3.0]
     synth_images: false
     max_steps: 30
