@@ -1,6 +1,6 @@
 """Training throughput (env steps/s of rollout + update) for the quickstart and the paper configs.
 
-    python scripts/bench_train.py --data_dir data/quickstart [--iters 3] [--threads 2]
+    python scripts/bench_train.py --data_dir data/quickstart [--iters 3] [--warmup 4] [--threads 2]
 
 Each row builds the policy of a config, steps ``num_envs`` in-process envs for ``rollout_steps``
 steps, replays the rollout with backprop through time and steps Adam — exactly one training step of
@@ -83,7 +83,7 @@ class _Runner:
 
 
 def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int,
-          dagger_replay: int | None = None) -> list[dict]:
+          dagger_replay: int | None = None, warmup: int = 1) -> list[dict]:
     """Old and new training step of one config, alternating iterations so load drifts hit both;
     with ``dagger_replay`` also the DAgger step the quickstart trains with."""
     runners = {"old (A2C)": _Runner(config, data_dir, num_envs, steps, old=True),
@@ -91,9 +91,9 @@ def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: i
     if dagger_replay is not None:
         runners[f"new (DAgger, {dagger_replay} replay)"] = _Runner(config, data_dir, num_envs, steps, old=False,
                                                                    dagger_replay=dagger_replay)
-    for i in range(iters + 1):
+    for i in range(iters + warmup):
         for r in runners.values():
-            r.iteration(record=i > 0)
+            r.iteration(record=i >= warmup)
     return [r.row(f"{name}, {tag}") for tag, r in runners.items()]
 
 
@@ -102,13 +102,15 @@ def main() -> None:
     ap.add_argument("--data_dir", default="data/quickstart")
     ap.add_argument("--iters", type=int, default=3)
     ap.add_argument("--threads", type=int, default=torch.get_num_threads())
+    ap.add_argument("--warmup", type=int, default=4,
+                    help="unrecorded quickstart iterations first (each env parses every scene it meets once)")
     ap.add_argument("--skip_paper", action="store_true", help="only the quickstart row")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     qs = yaml.safe_load(open("configs/quickstart.yaml"))["model"]
     a = qs["algo"]
     rows = bench(f"quickstart ({a['num_envs']} envs × {a['rollout_steps']} steps)", ModelConfig(**qs["config"]),
-                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters, dagger_replay=a.get("dagger_replay", 0))
+                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters, dagger_replay=a.get("dagger_replay", 0), warmup=args.warmup)
     if not args.skip_paper:
         for seq, mode in [("mamba", "window"), ("mamba", "stream"), ("transformer", "window")]:
             cfg = ModelConfig(sequence_model=seq, memory_mode=mode)  # paper size: d 256, T 35, LSTM 2×512
