@@ -7,7 +7,9 @@ Modules are imported only when their subcommand runs, so ``gmn --help`` is fast.
 
 from __future__ import annotations
 
+import functools
 import importlib
+import inspect
 import sys
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
@@ -72,7 +74,41 @@ def main(argv: list[str] | None = None) -> None:
         target, rest = target[rest[0]], rest[1:]
     from jsonargparse import auto_cli
 
-    auto_cli(_resolve(target), args=[_underscore_flag(a) for a in rest], as_positional=False)
+    fn = _resolve(target)
+    args = [_underscore_flag(a) for a in rest]
+    kwargs = {}
+    if "config" in inspect.signature(fn).parameters:
+        default = inspect.signature(fn).parameters["config"].default
+        fn, args = _bind_config(fn, args)
+        kwargs["config_help"] = f"the YAML config this command reads (default: {default})"
+    auto_cli(fn, args=args, as_positional=False, **kwargs)
+
+
+def _bind_config(fn, args: list[str]):
+    """jsonargparse treats ``--config`` as its own config-file option and drops a function parameter
+    named ``config`` (the function then silently ran with its default). Take ``--config X`` out of
+    the arguments here and bind it; jsonargparse sees the function without that parameter."""
+    value, rest, i = inspect.signature(fn).parameters["config"].default, [], 0
+    while i < len(args):
+        a = args[i]
+        if a == "--config" and i + 1 < len(args):
+            value, i = args[i + 1], i + 2
+            continue
+        if a.startswith("--config="):
+            value = a.partition("=")[2]
+        else:
+            rest.append(a)
+        i += 1
+
+    @functools.wraps(fn)
+    def bound(**kwargs):
+        return fn(config=value, **kwargs)
+
+    sig = inspect.signature(fn)
+    bound.__signature__ = sig.replace(parameters=[p for n, p in sig.parameters.items() if n != "config"])
+    bound.__annotations__ = {k: v for k, v in getattr(fn, "__annotations__", {}).items() if k != "config"}
+    del bound.__wrapped__  # jsonargparse must read the signature above, not fn's
+    return bound, rest
 
 
 def _underscore_flag(arg: str) -> str:

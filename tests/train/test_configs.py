@@ -67,13 +67,18 @@ def test_model_config_error_names_the_key():
         ModelConfig(memory_length=0)
 
 
-def test_gmn_quickstart_passes_its_config_flag(monkeypatch):
-    """``gmn quickstart --config X`` runs X (jsonargparse alone would drop a parameter named config)."""
+def test_gmn_commands_pass_their_config_flag(monkeypatch, capsys):
+    """``gmn quickstart|model-info|complexity --config X`` run X (jsonargparse alone drops a
+    function parameter named config, and the command silently ran its default)."""
     import gmn.quickstart
     from gmn.cli import main
 
     seen = []
     monkeypatch.setattr(gmn.quickstart, "quickstart", lambda config="configs/quickstart.yaml": seen.append(config))
     main(["quickstart", "--config", "configs/other.yaml"])
+    main(["quickstart", "--config=configs/third.yaml"])
     main(["quickstart"])
-    assert seen == ["configs/other.yaml", "configs/quickstart.yaml"]
+    assert seen == ["configs/other.yaml", "configs/third.yaml", "configs/quickstart.yaml"]
+    main(["model-info", "--config", "configs/quickstart.yaml"])
+    out = capsys.readouterr().out
+    assert "configs/quickstart.yaml" in out and "stream, T=8" in out
