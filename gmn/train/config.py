@@ -62,6 +62,10 @@ class AlgoConfig:
     """dagger: rollouts kept for replay."""
     seed: int = 0
     """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
+    init_weights: Optional[str] = None
+    """Start from the policy weights of this gmn checkpoint (a fine-tune, e.g. PPO from a DAgger
+    policy): a new run with its own optimiser, step count and algorithm; the model config must equal
+    the checkpoint's. Ignored when resuming (``--ckpt_path``), which restores everything."""
 
     def lr_at(self, env_steps: int) -> float:
         """The learning rate at ``env_steps``."""

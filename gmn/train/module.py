@@ -136,6 +136,8 @@ class NavigationModule(L.LightningModule):
             check_scenes(self.env_cfg.data_dir, ("train", "val"), self.config.vocabulary, self.env_cfg.room_types)
 
     def on_fit_start(self) -> None:
+        if self.algo.init_weights and self.env_steps == 0:  # a fresh fine-tune, not a resume
+            self._load_init_weights(self.algo.init_weights)
         seed = self.algo.seed + 1000 * self.global_rank
         envs = make_vector_env(self.env_kwargs("train", True), self.algo.num_envs, seed, self.env_cfg.vectorization)
         self.collector = RolloutCollector(envs, self.policy, self.algo.rollout_steps, self.device, seed)
@@ -149,6 +151,19 @@ class NavigationModule(L.LightningModule):
             logger.experiment.define_metric("*", step_metric="env_steps")
             logger.experiment.config.update({"algo": asdict(self.algo), "env": asdict(self.env_cfg),
                                              "evaluation": asdict(self.eval_cfg)}, allow_val_change=True)
+
+    def _load_init_weights(self, path: str) -> None:
+        if not Path(path).is_file():
+            raise ValueError(f"algo.init_weights={path!r}: no such checkpoint file")
+        source, meta = load_policy_from_checkpoint(path)
+        theirs = ModelConfig.from_dict(meta["model_config"])
+        diff = [f"{k}={getattr(self.config, k)!r} (checkpoint: {getattr(theirs, k)!r})"
+                for k in asdict(self.config) if getattr(self.config, k) != getattr(theirs, k)]
+        if diff:
+            raise ValueError(f"algo.init_weights={path!r}: the model config differs from the checkpoint's: "
+                             + ", ".join(diff[:6]))
+        with torch.no_grad():
+            self.policy.load_state_dict(source.state_dict())
 
     def on_fit_end(self) -> None:
         if self.collector is not None:

@@ -80,3 +80,29 @@ def test_fit_generates_missing_benchmark_first(tmp_path):
     cli = lightning_main(["fit", *debug_args(data, tmp_path / "run", "--model.algo.total_env_steps", "16")])
     assert (data / "splits.json").is_file() and (data / "FloorPlan1" / "metadata.json").is_file()
     assert cli.model.env_steps == 16
+
+
+def test_init_weights_starts_a_new_run_from_a_checkpoints_policy(tiny_data, tmp_path):
+    """algo.init_weights: a fine-tune starts from the checkpoint's policy (own step count and
+    algorithm); a checkpoint of another architecture is refused, naming the field."""
+    import pytest
+
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "a", "--model.algo.total_env_steps", "64")])
+    last = cli.trainer.checkpoint_callback.last_model_path
+    trained = {k: v.clone() for k, v in cli.model.policy.state_dict().items()}
+    cli2 = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "b", "--model.algo.total_env_steps", "16",
+                                              "--model.algo.algorithm", "ppo", "--model.algo.init_weights", last)],
+                          run=False)
+    cli2.model.on_fit_start()  # the hook that loads the weights (and builds the rollout envs)
+    try:
+        loaded = cli2.model.policy.state_dict()
+        assert all(torch.equal(loaded[k], v) for k, v in trained.items())
+        assert cli2.model.env_steps == 0
+    finally:
+        cli2.model.on_fit_end()
+    cli3 = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "c", "--model.config.d_model", "8",
+                                              "--model.algo.init_weights", last)], run=False)
+    with pytest.raises(ValueError, match="d_model=8"):
+        cli3.model.on_fit_start()
+    with pytest.raises(ValueError, match="no such checkpoint"):
+        cli3.model._load_init_weights(str(tmp_path / "missing.ckpt"))
