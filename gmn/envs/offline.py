@@ -601,7 +601,8 @@ class OfflineScene:
         d = self.distances(category)
         ahead = self.transition_table[:, MOVE_AHEAD]
         more = (d == 0) & (ahead != np.arange(len(d))) & (d[ahead] == 0)
-        mask = np.where(more, self.optimal_actions(category) | (1 << MOVE_AHEAD), self.optimal_actions(category))
+        strict = self.optimal_actions(category)
+        mask = np.where(more, strict | (1 << MOVE_AHEAD), strict)
         mask.setflags(write=False)
         self._approach[category] = mask
         return mask

@@ -61,6 +61,23 @@ static inline float exp_neg(float x) {
     return p * s.f;
 }
 
+/* One token of one sequence: h = k * exp(dt A) * h_prev + dt u B (h may alias h_prev), y = sum_n C[n] h[n]. */
+static inline void advance(int64_t S, int64_t D, float k, const float *ut, const float *dtt, const float *At,
+                           const float *Bt, const float *Ct, const float *hp, float *h, float *yt) {
+    memset(yt, 0, sizeof(float) * D);
+    for (int64_t n = 0; n < S; ++n) {
+        const float bn = Bt[n], cn = Ct[n];
+        const float *hpn = hp + n * D, *an = At + n * D;
+        float *hn = h + n * D;
+        #pragma omp simd
+        for (int64_t d = 0; d < D; ++d) {
+            float v = k * exp_neg(dtt[d] * an[d]) * hpn[d] + dtt[d] * ut[d] * bn;
+            hn[d] = v;
+            yt[d] += cn * v;
+        }
+    }
+}
+
 /* Forward of sequences [b0, b1). u, dt (B, L, D); Bm, Cm (B, L, S); At (S, D); h0 (B, S, D) or NULL;
    keep (B, L) or NULL. Writes y (B, L, D) and hT (B, S, D). */
 void gmn_scan_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
@@ -72,21 +89,7 @@ void gmn_scan_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
         else memset(h, 0, sizeof(float) * S * D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
-            const float *ut = u + bt * D, *dtt = dt + bt * D;
-            const float k = keep ? keep[bt] : 1.0f;
-            float *yt = y + bt * D;
-            memset(yt, 0, sizeof(float) * D);
-            for (int64_t n = 0; n < S; ++n) {
-                const float bn = Bm[bt * S + n], cn = Cm[bt * S + n];
-                float *hn = h + n * D;
-                const float *an = At + n * D;
-                #pragma omp simd
-                for (int64_t d = 0; d < D; ++d) {
-                    float v = k * exp_neg(dtt[d] * an[d]) * hn[d] + dtt[d] * ut[d] * bn;
-                    hn[d] = v;
-                    yt[d] += cn * v;
-                }
-            }
+            advance(S, D, keep ? keep[bt] : 1.0f, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S, h, h, y + bt * D);
         }
         memcpy(hT + b * S * D, h, sizeof(float) * S * D);
     }
@@ -102,21 +105,14 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
                   float *du, float *ddt, float *dAt, float *dB, float *dC, float *dh0) {
     float *hs = (float *)malloc(sizeof(float) * (L + 1) * S * D); /* hs[0] = h0, hs[t+1] = h_t */
     float *dh = (float *)malloc(sizeof(float) * S * D);
+    float *y_unused = (float *)malloc(sizeof(float) * D);
     for (int64_t b = b0; b < b1; ++b) {
         if (h0) memcpy(hs, h0 + b * S * D, sizeof(float) * S * D);
         else memset(hs, 0, sizeof(float) * S * D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
-            const float *ut = u + bt * D, *dtt = dt + bt * D;
-            const float k = keep ? keep[bt] : 1.0f;
-            for (int64_t n = 0; n < S; ++n) {
-                const float bn = Bm[bt * S + n];
-                const float *hp = hs + (t * S + n) * D, *an = At + n * D;
-                float *hn = hs + ((t + 1) * S + n) * D;
-                #pragma omp simd
-                for (int64_t d = 0; d < D; ++d)
-                    hn[d] = k * exp_neg(dtt[d] * an[d]) * hp[d] + dtt[d] * ut[d] * bn;
-            }
+            advance(S, D, keep ? keep[bt] : 1.0f, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S,
+                    hs + t * S * D, hs + (t + 1) * S * D, y_unused);
         }
         if (dhT) memcpy(dh, dhT + b * S * D, sizeof(float) * S * D);
         else memset(dh, 0, sizeof(float) * S * D);
@@ -150,6 +146,7 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
         }
         if (dh0) memcpy(dh0 + b * S * D, dh, sizeof(float) * S * D);
     }
+    free(y_unused);
     free(dh);
     free(hs);
 }
