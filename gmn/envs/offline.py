@@ -278,6 +278,8 @@ class OfflineScene:
         self._optimal: dict[str, np.ndarray] = {}
         self._approach: dict[str, np.ndarray] = {}
         self._metadata: dict | list | None = None
+        # The process-wide observation cache's key, resolved once (Path.resolve per step cost ~20 % of env.step).
+        self._table_key = (str(self.path.resolve()), self.vocabulary.name, len(self.vocabulary), self.image_size)
         self._valid_targets: tuple[str, ...] | None = None
 
     def __repr__(self) -> str:
@@ -650,7 +652,7 @@ class OfflineScene:
     def preload(self) -> "ObservationTable":
         """Every state's observation in memory, shared by all envs of this process (LRU cache,
         ``GMN_OBS_CACHE_MB``, default 4096 MB; a scene of the quickstart is ~60 MB)."""
-        key = (str(self.path.resolve()), self.vocabulary.name, len(self.vocabulary), self.image_size)
+        key = self._table_key
         table = _OBS_CACHE.get(key)
         if table is None:
             num = self.num_states
