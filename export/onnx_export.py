@@ -289,7 +289,7 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
                  resnet_seed, verify, verify_steps, quantize) -> dict:
     from gmn.data.vocabulary import load_vocabulary
     from gmn.observation import ACTIONS, DONE
-    from gmn.train.module import load_policy_from_checkpoint
+    from gmn.models.checkpoint import load_policy_from_checkpoint
 
     policy, meta = load_policy_from_checkpoint(ckpt)
     bad = [n for n, p in policy.named_parameters() if not torch.isfinite(p).all()]

@@ -40,7 +40,7 @@ def main() -> None:
     from export.onnx_export import export
     from gmn.models.config import ModelConfig
     from gmn.models.info import steady_state
-    from gmn.train.module import load_policy_from_checkpoint
+    from gmn.models.checkpoint import load_policy_from_checkpoint
     from gmn_edge.model import EdgeModel
 
     load_before = os.getloadavg()

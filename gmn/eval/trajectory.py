@@ -304,7 +304,7 @@ def trajectories(
     """
     from gmn.eval.evaluate import _interleave, fixed_episodes
     from gmn.io import atomic_write_text
-    from gmn.train.module import load_policy_from_checkpoint
+    from gmn.models.checkpoint import load_policy_from_checkpoint
 
     if not Path(ckpt).is_file():
         raise SystemExit(f"gmn trajectories: checkpoint {ckpt!r} not found")

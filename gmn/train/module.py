@@ -8,7 +8,6 @@ which would run the environment once per worker.
 
 from __future__ import annotations
 
-import os
 import random
 import time
 from collections import deque
@@ -23,13 +22,13 @@ import torch.distributed as dist
 from torch.utils.data import DataLoader, IterableDataset
 
 from gmn.models.build import build_policy
+from gmn.models.checkpoint import CHECKPOINT_SCHEMA_VERSION, load_policy_from_checkpoint
 from gmn.models.config import ModelConfig
 from gmn.rl import update as upd
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
 from gmn.train.config import AlgoConfig, EnvConfig, EvalConfig
 
-CHECKPOINT_SCHEMA_VERSION = 1
 _UNSET = object()  # "no curriculum cap sent to the envs yet" (None is a real cap: start anywhere)
 
 
@@ -343,18 +342,3 @@ def _numpy_rng_to_plain(state: tuple) -> dict:
 
 def _numpy_rng_from_plain(d: dict) -> tuple:
     return (d["name"], d["keys"].numpy().astype(np.uint32), d["pos"], d["has_gauss"], d["cached"])
-
-
-def load_policy_from_checkpoint(path: str | os.PathLike, map_location: str = "cpu"):
-    """Rebuild the policy from a checkpoint alone (config inside); returns (policy, gmn metadata)."""
-    ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    meta = ckpt.get("gmn")
-    if meta is None:
-        raise ValueError(f"{path}: not a gmn checkpoint (no 'gmn' section)")
-    config = ModelConfig.from_dict(meta["model_config"])
-    policy = build_policy(config)
-    prefix = "policy."
-    state = {k[len(prefix):]: v for k, v in ckpt["state_dict"].items() if k.startswith(prefix)}
-    policy.load_state_dict(state)
-    policy.eval()
-    return policy, meta

@@ -9,7 +9,7 @@ import torch
 
 from gmn.edge_sim import edge_sim
 from gmn.eval.runner import obs_to_tensors
-from gmn.train.module import load_policy_from_checkpoint
+from gmn.models.checkpoint import load_policy_from_checkpoint
 
 
 def pytorch_greedy_actions(policy, data_dir, episode, max_steps, seed):

@@ -12,7 +12,7 @@ import torch
 from export.onnx_export import export
 from export.verify import ParityError, synthetic_observations, verify_policy
 from gmn.models.policy import OBS_KEYS
-from gmn.train.module import load_policy_from_checkpoint
+from gmn.models.checkpoint import load_policy_from_checkpoint
 
 
 @pytest.mark.parametrize("mode", ["window", "write_back", "stream"])

@@ -9,7 +9,7 @@ import torch
 
 from export.onnx_export import export
 from export.verify import ParityError, verify_policy
-from gmn.train.module import load_policy_from_checkpoint
+from gmn.models.checkpoint import load_policy_from_checkpoint
 
 
 def _nan_checkpoint(good, path):
