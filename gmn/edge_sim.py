@@ -87,9 +87,10 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     import gymnasium as gym
 
     import gmn  # noqa: F401 - registers gmn/ObjectNav-v0
-    from gmn.eval.evaluate import _interleave, fixed_episodes
-    from gmn.io import atomic_write_text
+    from gmn.envs.config import EnvConfig, eval_env_kwargs
+    from gmn.eval.evaluate import fixed_episodes, interleave
     from gmn.eval.metrics import summarize
+    from gmn.io import atomic_write_text
     from gmn_edge.loop import LoopConfig, run_episode
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
@@ -99,12 +100,12 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
     if room_types is not None:
         episodes = [e for e in episodes if e.get("room_type") in room_types]
-    episodes = _interleave(episodes, max_episodes)
+    episodes = interleave(episodes, max_episodes)
     if not episodes:
         raise ValueError(f"no episodes for split={split!r}, room_types={room_types!r} under {data_dir!r}")
-    kwargs = {"data_dir": data_dir, "split": split, "vocabulary": vocabulary}
-    if max_steps is not None:
-        kwargs["max_steps"] = int(max_steps)
+    # room_types filters the episode list above; the env keeps every scene of the split.
+    env_cfg = EnvConfig(data_dir=data_dir, eval_max_steps=None if max_steps is None else int(max_steps))
+    kwargs = eval_env_kwargs(env_cfg, split, vocabulary)
     env = gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **kwargs)
     results = []
     try:

@@ -28,10 +28,10 @@ import yaml
 from gmn.models.build import build_policy
 from gmn.models.config import ModelConfig
 from gmn.rl import update as upd
+from gmn.rl.config import AlgoConfig
 from gmn.rl.losses import a2c_loss
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
-from gmn.train.config import AlgoConfig
 
 
 class _Runner:

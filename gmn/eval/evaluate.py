@@ -11,13 +11,16 @@ from __future__ import annotations
 import json
 import os
 from collections import defaultdict
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import torch
 
+from gmn.envs.config import EnvConfig, eval_env_kwargs
 from gmn.eval.baselines import BASELINES, OracleAgent
+from gmn.eval.config import EvalConfig
 from gmn.eval.metrics import mean_std, summarize
 from gmn.eval.runner import run_episodes
 from gmn.io import atomic_write_text
@@ -47,7 +50,7 @@ def fixed_episodes(data_dir: str, split: str, episodes_per_room_type: int, seed:
     return load_episodes(str(path))
 
 
-def _interleave(episodes: list[dict], total: int | None) -> list[dict]:
+def interleave(episodes: list[dict], total: int | None) -> list[dict]:
     """Take ``total`` episodes round-robin over room types, so a short list still covers them all."""
     if total is None or total >= len(episodes):
         return episodes
@@ -67,7 +70,7 @@ def evaluate_split(agent, env_kwargs: dict, data_dir: str, split: str, episodes_
                    greedy: bool, num_envs: int, seed: int, device, total_episodes: int | None = None,
                    vocabulary: str = "ai2thor", run_seed: int = 0) -> dict:
     """Play the fixed episodes of ``split`` with ``agent`` (a policy, a baseline, None = random)."""
-    episodes = _interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
+    episodes = interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
     def make_env():
         return gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs)
 
@@ -104,26 +107,28 @@ def _aggregate(run_summaries: list[dict]) -> dict:
     return out
 
 
-def evaluation_rows(module) -> list[tuple[str, Any, bool]]:
+def evaluation_rows(policy, greedy: bool) -> list[tuple[str, Any, bool]]:
     """(row name, agent, greedy) of every row of a test: the policy as configured (``evaluation.greedy``),
     the policy greedy as well when that samples, then the baselines."""
-    rows = [("ours", module.policy, module.eval_cfg.greedy)]
-    if not module.eval_cfg.greedy:
-        rows.append(("ours_greedy", module.policy, True))
+    rows = [("ours", policy, greedy)]
+    if not greedy:
+        rows.append(("ours_greedy", policy, True))
     return rows + [(name, cls(), False) for name, cls in BASELINES.items()]
 
 
-def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
-    """Evaluate ``module.policy`` and the baselines on the fixed test episodes; write test_results.json."""
-    ev, env_cfg = module.eval_cfg, module.env_cfg
-    kwargs = module.env_kwargs("test", False)
+def run_test(policy, env: EnvConfig, evaluation: EvalConfig, run_dir: Path, checkpoint: str | None = None,
+             device="cpu", logger=None) -> dict:
+    """Evaluate ``policy`` and the baselines on the fixed test episodes of ``env.data_dir``; write
+    ``<run_dir>/test_results.json`` (+ .csv, .md). ``logger``: a WandbLogger also gets the numbers."""
+    ev, config = evaluation, policy.config
+    kwargs = eval_env_kwargs(env, "test", config.vocabulary)
     per_method = {}
-    for name, agent, greedy in evaluation_rows(module):
+    for name, agent, greedy in evaluation_rows(policy, ev.greedy):
         deterministic = greedy or isinstance(agent, OracleAgent)
         runs = []
         for r in range(ev.runs):
-            s = evaluate_split(agent, kwargs, env_cfg.data_dir, "test", ev.test_episodes_per_room_type, greedy,
-                               ev.num_envs, ev.episode_seed, module.device, vocabulary=module.config.vocabulary, run_seed=r)
+            s = evaluate_split(agent, kwargs, env.data_dir, "test", ev.test_episodes_per_room_type, greedy,
+                               ev.num_envs, ev.episode_seed, device, vocabulary=config.vocabulary, run_seed=r)
             s.pop("episodes")
             runs.append(s)
             if deterministic:
@@ -132,19 +137,19 @@ def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
         per_method[name] = {**_aggregate(runs), "runs": runs}
     results = {
         "checkpoint": checkpoint,
-        "data_dir": env_cfg.data_dir,
+        "data_dir": env.data_dir,
         "split": "test",
         "runs": ev.runs,
         "greedy": ev.greedy,
         "episodes": per_method["ours"]["overall"]["ALL"]["n"],
-        "model_config": module.hparams.get("config"),
+        "model_config": asdict(config),
         **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"
     }
     atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
     from gmn.eval.tables import write_run_tables
 
     write_run_tables(results, run_dir)  # test_results.csv and .md (paper Tables II-III shape) beside the JSON
-    _log_wandb(getattr(module, "logger", None), results)
+    _log_wandb(logger, results)
     return results
 
 

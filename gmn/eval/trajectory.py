@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -302,7 +302,9 @@ def trajectories(
         wandb_project: start an offline W&B run in this project and log a sample (else: log only if a
             W&B run is already active).
     """
-    from gmn.eval.evaluate import _interleave, fixed_episodes
+    from gmn.envs.config import EnvConfig, eval_env_kwargs
+    from gmn.eval.config import EvalConfig
+    from gmn.eval.evaluate import fixed_episodes, interleave
     from gmn.io import atomic_write_text
     from gmn.models.checkpoint import load_policy_from_checkpoint
 
@@ -314,18 +316,16 @@ def trajectories(
         policy, meta = load_policy_from_checkpoint(ckpt)
     except (ValueError, KeyError, RuntimeError) as e:
         raise SystemExit(f"gmn trajectories: cannot load {ckpt}: {e}") from None
-    env, ev, mc = meta.get("env", {}), meta.get("evaluation", {}), meta["model_config"]
-    data_dir = data_dir or env.get("data_dir")
+    saved_env, mc = meta.get("env", {}), meta["model_config"]
+    data_dir = data_dir or saved_env.get("data_dir")
     if not data_dir or not Path(data_dir).is_dir():
         raise SystemExit(f"gmn trajectories: data_dir {data_dir!r} does not exist (pass --data_dir)")
-    vocab = mc.get("vocabulary", "ai2thor")
-    eps = _interleave(fixed_episodes(data_dir, split, int(ev.get("test_episodes_per_room_type", 250)),
-                                     int(ev.get("episode_seed", 0)), vocab), episodes)
-    kwargs = {"data_dir": data_dir, "split": split, "vocabulary": vocab}
-    if env.get("room_types"):
-        kwargs["room_types"] = list(env["room_types"])
-    if env.get("eval_max_steps"):
-        kwargs["max_steps"] = int(env["eval_max_steps"])
+    # The run's own env and evaluation settings (defaults where the checkpoint has none).
+    env = EnvConfig(**{**_known_fields(EnvConfig, saved_env), "data_dir": data_dir})
+    ev = EvalConfig(**_known_fields(EvalConfig, meta.get("evaluation", {})))
+    eps = interleave(fixed_episodes(data_dir, split, ev.test_episodes_per_room_type, ev.episode_seed,
+                                    policy.config.vocabulary), episodes)
+    kwargs = eval_env_kwargs(env, split, policy.config.vocabulary)
     trajs = record_trajectories(policy, kwargs, eps, greedy=greedy, seed=seed)
     records = render_trajectories(trajs, data_dir, out, mc, video=video, fps=fps)
     atomic_write_text(Path(out) / "trajectories.json", json.dumps({"checkpoint": ckpt, "records": records}, indent=2))
@@ -344,3 +344,9 @@ def trajectories(
     if logged:
         print("logged a sample to W&B")
     return records
+
+
+def _known_fields(cls, saved: dict) -> dict:
+    """The entries of a checkpoint's saved config group that ``cls`` (still) has."""
+    names = {f.name for f in fields(cls)}
+    return {k: v for k, v in saved.items() if k in names}

@@ -10,10 +10,10 @@ from typing import Iterator
 
 import torch
 
+from gmn.rl.config import AlgoConfig
 from gmn.rl.gae import gae
 from gmn.rl.losses import LossTerms, a2c_loss, dagger_loss, imitation_loss, ppo_loss
 from gmn.rl.storage import RolloutStorage
-from gmn.train.config import AlgoConfig
 
 
 def advantages(storage: RolloutStorage, next_value: torch.Tensor, next_done: torch.Tensor,

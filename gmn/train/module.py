@@ -23,11 +23,13 @@ from torch.utils.data import DataLoader, IterableDataset
 
 from gmn.models.build import build_policy
 from gmn.models.checkpoint import CHECKPOINT_SCHEMA_VERSION, load_policy_from_checkpoint
+from gmn.envs.config import EnvConfig, eval_env_kwargs, train_env_kwargs
+from gmn.eval.config import EvalConfig
 from gmn.models.config import ModelConfig
 from gmn.rl import update as upd
+from gmn.rl.config import AlgoConfig
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
-from gmn.train.config import AlgoConfig, EnvConfig, EvalConfig
 
 _UNSET = object()  # "no curriculum cap sent to the envs yet" (None is a real cap: start anywhere)
 
@@ -69,17 +71,9 @@ class NavigationModule(L.LightningModule):
 
     # ---- helpers -------------------------------------------------------------------------
     def env_kwargs(self, split: str, training: bool) -> dict[str, Any]:
-        kw: dict[str, Any] = {"data_dir": self.env_cfg.data_dir, "split": split, "vocabulary": self.config.vocabulary,
-                              "obs_source": self.env_cfg.obs_source}
-        if self.env_cfg.room_types is not None:
-            kw["room_types"] = list(self.env_cfg.room_types)
         if training:
-            kw["max_steps"] = self.env_cfg.max_steps
-            kw["expert_labels"] = self.env_cfg.expert_labels
-            kw["shaping_coef"] = self.env_cfg.shaping_coef
-        elif self.env_cfg.eval_max_steps is not None:
-            kw["max_steps"] = self.env_cfg.eval_max_steps
-        return kw
+            return train_env_kwargs(self.env_cfg, self.config.vocabulary, split)
+        return eval_env_kwargs(self.env_cfg, split, self.config.vocabulary)
 
     def curriculum_cap(self) -> int | None:
         c = self.env_cfg
@@ -296,7 +290,8 @@ class NavigationModule(L.LightningModule):
 
         ckpt = getattr(self.trainer, "ckpt_path", None)
         run_dir = Path(self.trainer.log_dir or self.trainer.default_root_dir)
-        results = run_test(self, run_dir=run_dir, checkpoint=str(ckpt) if ckpt else None)
+        results = run_test(self.policy, self.env_cfg, self.eval_cfg, run_dir, checkpoint=str(ckpt) if ckpt else None,
+                           device=self.device, logger=self.logger)
         ours = results["ours"]["overall"]["ALL"]
         self.log("test/SR", float(ours["SR"]["mean"] or 0.0), batch_size=1)
         self.log("test/SPL", float(ours["SPL"]["mean"] or 0.0), batch_size=1)

@@ -27,7 +27,7 @@ def two_runs(eval_data, tmp_path_factory) -> dict[str, Path]:
     for name, extra in (("full", ()), ("ls_gs", ("--model.config.temporal_scan", "false"))):
         run_dir = root / name
         module = tiny_module(eval_data, run_dir, *extra)
-        run_test(module, run_dir=run_dir, checkpoint=None)
+        run_test(module.policy, module.env_cfg, module.eval_cfg, run_dir=run_dir, checkpoint=None)
         assert json.loads((run_dir / "test_results.json").read_text())["episodes"] > 0
         runs[name] = run_dir
     return runs

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from eval_helpers import tiny_module
-from gmn.eval.evaluate import _interleave, fixed_episodes
+from gmn.eval.evaluate import fixed_episodes, interleave
 from gmn.eval.trajectory import heatmap_panel, record_trajectories, related_weights, relation_row, render_trajectories
 
 
@@ -21,7 +21,7 @@ def test_relation_row_and_heatmap():
 
 def test_pictures_and_videos_of_real_episodes(eval_data, tmp_path):
     module = tiny_module(eval_data, tmp_path / "run", "--model.env.eval_max_steps", "6")
-    episodes = _interleave(fixed_episodes(str(eval_data), "test", 4, 0, "ai2thor"), 2)
+    episodes = interleave(fixed_episodes(str(eval_data), "test", 4, 0, "ai2thor"), 2)
     kwargs = module.env_kwargs("test", False)
     trajs = record_trajectories(module.policy, kwargs, episodes, greedy=False, seed=3)
     for tr, ep in zip(trajs, episodes):

@@ -11,10 +11,10 @@ from gmn.models.build import build_policy
 from gmn.models.config import ModelConfig
 from gmn.observation import DONE
 from gmn.rl import update as upd
+from gmn.rl.config import AlgoConfig
 from gmn.rl.losses import dagger_loss
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
-from gmn.train.config import AlgoConfig
 
 TINY = dict(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream", attention_heads=2,
             d_state=4, expand=1, visual_channels=8, action_embedding=4, fusion_channels=4, lstm_hidden=32, lstm_layers=1)

@@ -1,4 +1,4 @@
-"""Training, environment and evaluation configuration groups (LightningCLI ``model.algo.*`` etc.)."""
+"""``AlgoConfig``: the RL algorithm's settings (LightningCLI ``model.algo.*``), beside the algorithm."""
 
 from __future__ import annotations
 
@@ -105,74 +105,3 @@ class AlgoConfig:
             raise ValueError(f"algo.ppo_minibatches={self.ppo_minibatches}: expected a divisor of num_envs={self.num_envs}")
         if not 0 < self.lr:
             raise ValueError(f"algo.lr={self.lr!r}: expected a positive learning rate")
-
-
-@dataclass
-class EnvConfig:
-    """The ObjectNav environments (gmn/ObjectNav-v0) used for training, validation and test."""
-
-    data_dir: str = "data/quickstart"
-    """Root of the offline scenes (built-in benchmark or AI2-THOR offline data)."""
-    room_types: Optional[list[str]] = None
-    """Restrict to these room types (None: all in the data)."""
-    synth_scenes_per_type: Optional[int] = None
-    """If data_dir has no scenes, generate the built-in benchmark there with this many scenes per
-    room type (`gmn data synth`) before training; None: a missing data_dir is an error."""
-    synth_seed: int = 0
-    """Seed of that generation."""
-    synth_room_size: Optional[tuple[float, float]] = None
-    """(min, max) room side in metres for generated scenes; None: the generator's per-type default."""
-    synth_images: bool = True
-    """Also write images.hdf5 (needed for first-person trajectory frames, not for training)."""
-    max_steps: int = 30
-    """Training step limit (field default 30)."""
-    eval_max_steps: Optional[int] = None
-    """Evaluation step limit; None: the protocol's 100 (200 in living rooms)."""
-    obs_source: Literal["memory", "hdf5"] = "memory"
-    """'memory': each scene's observations are read once into a per-process table (an array lookup
-    per step; ``GMN_OBS_CACHE_MB`` bounds it, default 4096); 'hdf5': one HDF5 read per step (big scenes)."""
-    expert_labels: Literal["shortest", "approach"] = "shortest"
-    """Imitation labels (``info["expert_mask"]``, read by ``imitation_target: optimal_set``):
-    'shortest': every action that starts a shortest path, Done at the first state where the target
-    is visible; 'approach': at such a state MoveAhead too, while it keeps the target visible — the
-    policy may walk on until Done is unambiguous (docs/training.md)."""
-    vectorization: Literal["sync", "async"] = "sync"
-    """'sync': envs in this process (cheap offline data); 'async': one worker process per env."""
-    shaping_coef: float = 0.0
-    """L-sTDE shaping reward: + coef × decrease of the shortest-path distance (0: off, paper recipe)."""
-    curriculum_start: Optional[int] = None
-    """Warm-up curriculum (VTNet): start states at most this many steps from a target; None: off."""
-    curriculum_growth_steps: int = 20_000
-    """Raise the curriculum cap by one every this many env steps."""
-    curriculum_max: Optional[int] = None
-    """Cap after which the curriculum is switched off (starts anywhere); None: never capped."""
-
-    def __post_init__(self) -> None:
-        if self.max_steps < 1:
-            raise ValueError(f"env.max_steps={self.max_steps!r}: expected an integer >= 1")
-        if self.obs_source not in ("memory", "hdf5"):
-            raise ValueError(f"env.obs_source={self.obs_source!r}: expected 'memory' or 'hdf5'")
-        if self.expert_labels not in ("shortest", "approach"):
-            raise ValueError(f"env.expert_labels={self.expert_labels!r}: expected 'shortest' or 'approach'")
-        if self.vectorization not in ("sync", "async"):
-            raise ValueError(f"env.vectorization={self.vectorization!r}: expected 'sync' or 'async'")
-        if self.curriculum_start is not None and self.curriculum_start < 1:
-            raise ValueError(f"env.curriculum_start={self.curriculum_start!r}: expected None or an integer >= 1")
-
-
-@dataclass
-class EvalConfig:
-    """Validation during training and `gmn test`."""
-
-    val_episodes: int = 40
-    """Episodes per validation pass (fixed list, val split)."""
-    test_episodes_per_room_type: int = 250
-    """Test episodes per room type (paper: 250)."""
-    runs: int = 3
-    """Repeated test runs -> mean ± std (paper: 3)."""
-    greedy: bool = False
-    """Greedy (argmax) actions; False samples from the policy as the field's evaluation code does."""
-    num_envs: int = 8
-    """Env copies stepped together during evaluation."""
-    episode_seed: int = 0
-    """Seed of the fixed evaluation episode lists."""

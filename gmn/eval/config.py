@@ -1,0 +1,23 @@
+"""``EvalConfig``: validation during training and ``gmn test`` (LightningCLI ``model.evaluation.*``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class EvalConfig:
+    """Validation during training and `gmn test`."""
+
+    val_episodes: int = 40
+    """Episodes per validation pass (fixed list, val split)."""
+    test_episodes_per_room_type: int = 250
+    """Test episodes per room type (paper: 250)."""
+    runs: int = 3
+    """Repeated test runs -> mean ± std (paper: 3)."""
+    greedy: bool = False
+    """Greedy (argmax) actions; False samples from the policy as the field's evaluation code does."""
+    num_envs: int = 8
+    """Env copies stepped together during evaluation."""
+    episode_seed: int = 0
+    """Seed of the fixed evaluation episode lists."""
