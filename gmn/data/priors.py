@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gmn.data.scenes import floorplan_split, read_splits
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
 
 PRIOR_DIR = Path(__file__).parent / "priors"
@@ -224,14 +225,12 @@ def scene_objects(scene_dir: str | Path) -> list[tuple[str, np.ndarray]]:
 
 
 def training_scenes(data_dir: str | Path) -> list[str]:
-    """The training scene names of an offline data root, in the same rules as ``gmn.envs.scenes``.
+    """The training scene names of an offline data root, in the same rules as ``gmn.data.scenes``.
 
     ``<data_dir>/splits.json``'s ``"train"`` list when present (our generated benchmark); else the
     field's FloorPlan rule (``FloorPlan{offset + k}``, k = 1..20 is train), so that the real
     AI2-THOR offline data's val/test scenes never enter an estimate.
     """
-    from gmn.envs.scenes import floorplan_split, read_splits
-
     data_dir = Path(data_dir)
     splits = read_splits(data_dir)
     if splits is not None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from gmn.envs.offline import OfflineScene
-from gmn.envs.scenes import list_scenes
+from gmn.data.scenes import list_scenes
 
 
 def check_scenes(data_dir: str | Path, splits: tuple[str, ...] = ("train", "val"), vocabulary: str = "ai2thor",

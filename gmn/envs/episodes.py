@@ -3,6 +3,8 @@
 ``gmn data episodes --data_dir DIR --split test`` samples, per room type of the split, episodes
 (scene, target, start state, shortest path L) and writes them as JSON; ``ObjectNavEnv(episodes=...)``
 or ``env.reset(options={"episode": ep})`` plays them. The same seed gives the same file, byte for byte.
+``candidate_targets`` / ``candidate_starts`` are the protocol's sampling rules, which the env's
+random episodes (``ObjectNavEnv.reset``) follow too.
 """
 
 from __future__ import annotations
@@ -14,13 +16,37 @@ from pathlib import Path
 import numpy as np
 
 from gmn.data.vocabulary import load_vocabulary
-from gmn.envs.objectnav import candidate_starts, candidate_targets
 from gmn.envs.offline import OfflineScene
-from gmn.envs.scenes import SPLITS, list_scenes
+from gmn.data.scenes import SPLITS, list_scenes
 from gmn.io import atomic_write_text
 
 EPISODES_FORMAT = "gmn-episodes"
 EPISODES_VERSION = 1
+
+
+def candidate_targets(scene: OfflineScene) -> tuple[str, ...]:
+    """Targets the protocol may sample in ``scene``: categories of its room type (all of the
+    vocabulary when the room type is unknown) that are present and visible from some start."""
+    targets = scene.valid_targets()
+    allowed = scene.vocabulary.room_types.get(scene.room_type) if scene.room_type else None
+    return tuple(t for t in targets if allowed is None or t in allowed)
+
+
+def candidate_starts(scene: OfflineScene, target: str, max_distance: int | None = None) -> np.ndarray:
+    """Start state indices for ``target``: horizon 0, target reachable but not already visible.
+
+    With ``max_distance`` (the curriculum), only starts at most that many actions from a state
+    where the target is visible (L <= max_distance + 1 nodes); when none is that close, the
+    nearest starts are returned instead.
+    """
+    starts = scene.start_states
+    d = scene.distances(target)[starts]
+    # L = d + 1 >= 2: an episode that starts on top of its target teaches nothing and its SPL is trivial.
+    ok = d >= 1
+    if max_distance is not None and np.any(ok):
+        near = ok & (d <= max_distance)
+        ok = near if np.any(near) else ok & (d == d[ok].min())
+    return starts[ok]
 
 
 def sample_episodes(

@@ -25,38 +25,14 @@ import numpy as np
 from gymnasium import spaces
 
 from gmn.data.vocabulary import load_vocabulary
+from gmn.envs.episodes import candidate_starts, candidate_targets, load_episodes
 from gmn.envs.offline import MOVE_AHEAD, OfflineScene, parse_state_key
-from gmn.envs.scenes import SPLITS, list_scenes
+from gmn.data.scenes import SPLITS, list_scenes
 from gmn.observation import ACTIONS, DONE, observation_space
 
 TRAIN_MAX_STEPS = 30  # the field's training limit
 EVAL_MAX_STEPS = 100
 EVAL_MAX_STEPS_LIVING_ROOM = 200  # living rooms are the largest AI2-THOR scenes
-
-
-def candidate_targets(scene: OfflineScene) -> tuple[str, ...]:
-    """Targets the protocol may sample in ``scene``: categories of its room type (all of the
-    vocabulary when the room type is unknown) that are present and visible from some start."""
-    targets = scene.valid_targets()
-    allowed = scene.vocabulary.room_types.get(scene.room_type) if scene.room_type else None
-    return tuple(t for t in targets if allowed is None or t in allowed)
-
-
-def candidate_starts(scene: OfflineScene, target: str, max_distance: int | None = None) -> np.ndarray:
-    """Start state indices for ``target``: horizon 0, target reachable but not already visible.
-
-    With ``max_distance`` (the curriculum), only starts at most that many actions from a state
-    where the target is visible (L <= max_distance + 1 nodes); when none is that close, the
-    nearest starts are returned instead.
-    """
-    starts = scene.start_states
-    d = scene.distances(target)[starts]
-    # L = d + 1 >= 2: an episode that starts on top of its target teaches nothing and its SPL is trivial.
-    ok = d >= 1
-    if max_distance is not None and np.any(ok):
-        near = ok & (d <= max_distance)
-        ok = near if np.any(near) else ok & (d == d[ok].min())
-    return starts[ok]
 
 
 class ObjectNavEnv(gym.Env):
@@ -145,8 +121,6 @@ class ObjectNavEnv(gym.Env):
         self.max_open_scenes = max(1, int(max_open_scenes))
         self._open: OrderedDict[str, None] = OrderedDict()
         if isinstance(episodes, (str, Path)):
-            from gmn.envs.episodes import load_episodes
-
             episodes = load_episodes(str(episodes))
         self.episodes = None if episodes is None else list(episodes)
         self._cursor = 0

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
-from gmn.envs.scenes import floorplan_room_type, room_type_from_name
+from gmn.data.scenes import floorplan_room_type, room_type_from_name
 from gmn.observation import ACTIONS, DET_FEATURE_DIM, RESNET_SHAPE
 
 GRID_FILE = "grid.json"

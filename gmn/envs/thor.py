@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
 from gmn.envs.offline import DETECTION_COLUMNS, best_per_category, format_state_key
-from gmn.envs.scenes import room_type_from_name
+from gmn.data.scenes import room_type_from_name
 from gmn.observation import ACTIONS, DET_FEATURE_DIM, DONE, RESNET_SHAPE, observation_space
 
 INSTALL_HINT = "the live AI2-THOR adapter needs the optional extra: pip install 'gmn[thor]' (ai2thor>=5.0)"

@@ -36,7 +36,7 @@ def fixed_episodes(data_dir: str, split: str, episodes_per_room_type: int, seed:
         path = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "gmn" / Path(data_dir).name / name
     if path.exists():
         episodes = load_episodes(str(path))
-        from gmn.envs.scenes import list_scenes
+        from gmn.data.scenes import list_scenes
 
         scenes = set(list_scenes(data_dir, split))
         stale = sorted({e["scene"] for e in episodes} - scenes)

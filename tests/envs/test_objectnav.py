@@ -11,7 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gmn  # noqa: F401  (registers gmn/ObjectNav-v0)
-from gmn.envs.objectnav import ObjectNavEnv, candidate_starts
+from gmn.envs.episodes import candidate_starts
+from gmn.envs.objectnav import ObjectNavEnv
 from gmn.observation import ACTIONS, DONE, observation_spec
 from tiny_scene import ISOLATED, key
 

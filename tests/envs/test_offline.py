@@ -17,7 +17,7 @@ from gmn.envs.offline import (
     format_state_key,
     parse_state_key,
 )
-from gmn.envs.scenes import floorplan_room_type, floorplan_split, list_scenes
+from gmn.data.scenes import floorplan_room_type, floorplan_split, list_scenes
 from gmn.observation import ACTIONS
 
 

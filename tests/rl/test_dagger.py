@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from gmn.envs.objectnav import ObjectNavEnv, candidate_starts, candidate_targets
+from gmn.envs.episodes import candidate_starts, candidate_targets
+from gmn.envs.objectnav import ObjectNavEnv
 from gmn.models.build import build_policy
 from gmn.models.config import ModelConfig
 from gmn.observation import DONE
