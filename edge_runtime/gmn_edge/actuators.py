@@ -9,11 +9,8 @@
 - ``dds[:namespace]``: the same ROS 2 topics over plain DDS (``gmn_edge.dds``, the ``dds`` extra:
   ``cyclonedds`` from PyPI, no ROS 2 install; imported only when asked for).
 
-A command (see ``command``) is ``{"step", "action", "action_index", "primitive", "velocity",
-"time"}``; a stop is ``{"step", "action": "Stop", "primitive": {"type": "stop"}, "velocity": 0s,
-"reason", "time"}``. Every sink has ``send(cmd)``, ``stop(reason, step)`` and ``close()``;
-``stop`` is best effort and never raises (it is what runs while handling another fault); it
-returns, and ``stop_sent`` keeps, whether the stop went out.
+Every sink is a ``gmn_edge.sink.Sink`` (the commands it receives and ``send`` / ``stop`` /
+``close`` are defined there); ``open_sink`` picks one from the ``--actuator`` value.
 """
 
 from __future__ import annotations
@@ -21,46 +18,11 @@ from __future__ import annotations
 import json
 import socket
 import sys
-import time
 from typing import Optional, TextIO
 from urllib.parse import urlparse
 
 from gmn_edge.faults import ActuatorFault
-
-STOP_VELOCITY = {"linear_x": 0.0, "angular_z": 0.0, "duration_s": 0.0}
-
-
-def command(step: int, action: str, action_index: int, primitive: dict, velocity: dict) -> dict:
-    return {"step": step, "action": action, "action_index": action_index, "primitive": primitive,
-            "velocity": velocity, "time": time.time()}
-
-
-def stop_command(reason: str, step: Optional[int] = None) -> dict:
-    return {"step": step, "action": "Stop", "action_index": None, "primitive": {"type": "stop"},
-            "velocity": dict(STOP_VELOCITY), "reason": reason, "time": time.time()}
-
-
-class Sink:
-    """Base of the sinks: ``stop`` built on ``send``, swallowing errors; ``stop_sent`` says whether
-    the last stop went out (None: none tried yet), so nobody claims a stop that was not sent."""
-
-    stop_sent: Optional[bool] = None
-
-    def send(self, cmd: dict) -> None:
-        raise NotImplementedError
-
-    def stop(self, reason: str, step: Optional[int] = None) -> bool:
-        try:
-            self.send(stop_command(reason, step))
-            self.stop_sent = True
-        except Exception as e:  # noqa: BLE001 - a stop must never raise while another fault is handled
-            print(f"gmn-edge: could not send stop ({reason}): {e}", file=sys.stderr, flush=True)
-            self.stop_sent = False
-        return self.stop_sent
-
-    def close(self) -> None:
-        pass
-
+from gmn_edge.sink import Sink, stop_command
 
 class StdoutSink(Sink):
     def __init__(self, stream: Optional[TextIO] = None) -> None:

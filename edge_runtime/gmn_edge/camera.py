@@ -10,6 +10,8 @@ control loop: ``read(timeout)`` waits at most ``timeout`` seconds and raises ``C
   the file is "the camera stopped delivering" (a fault: the episode had not ended).
 
 Frames are returned as uint8 (H, W, 3) **RGB** (OpenCV decodes BGR; converted here once).
+``open_camera`` turns a ``--camera`` value into a source: these, or the ``ros2`` / ``dds`` adapters'
+cameras (imported only when asked for).
 """
 
 from __future__ import annotations
@@ -168,3 +170,19 @@ class FrameSource:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=1.0)  # a blocked driver call is abandoned (daemon thread)
+
+
+def open_camera(spec: str):
+    """``ros2[:topic]`` | ``dds[:topic]`` | a camera index, video file or image folder → a frame
+    source (``open()``, ``read(timeout, newer_than)``, ``close()``); ValueError when it cannot be opened."""
+    if spec == "ros2" or spec.startswith("ros2:"):
+        from gmn_edge.ros2 import Ros2Camera
+
+        return Ros2Camera(spec.partition(":")[2] or None)
+    if spec == "dds" or spec.startswith("dds:"):
+        try:
+            from gmn_edge.dds import DdsCamera  # optional: imports cyclonedds
+        except ImportError as e:
+            raise ValueError(f"--camera {spec}: {e}") from None
+        return DdsCamera(spec.partition(":")[2] or None)
+    return FrameSource(spec)

@@ -55,22 +55,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _open_camera(spec: str):
-    if spec == "ros2" or spec.startswith("ros2:"):
-        from gmn_edge.ros2 import Ros2Camera
-
-        return Ros2Camera(spec.partition(":")[2] or None)
-    if spec == "dds" or spec.startswith("dds:"):
-        try:
-            from gmn_edge.dds import DdsCamera  # optional: imports cyclonedds
-        except ImportError as e:
-            raise ValueError(f"--camera {spec}: {e}") from None
-        return DdsCamera(spec.partition(":")[2] or None)
-    from gmn_edge.camera import FrameSource
-
-    return FrameSource(spec)
-
-
 def cmd_info(args) -> int:
     from gmn_edge.model import EdgeModel
 
@@ -117,6 +101,7 @@ def _signals_raise_terminated():
 
 def cmd_run(args) -> int:
     from gmn_edge.actuators import open_sink
+    from gmn_edge.camera import open_camera
     from gmn_edge.loop import CameraSource, LoopConfig, Watchdog, run_episode, stop_report
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
@@ -131,7 +116,7 @@ def cmd_run(args) -> int:
                 motion = MotionState(MotionConfig.from_file(args.motion))
                 model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err)
                 target = model.target_index(args.target)
-                frames = _open_camera(args.camera)
+                frames = open_camera(args.camera)
                 sink = open_sink(args.actuator)
             except (ModelMismatch, ValueError) as e:
                 _err(f"refused to start: {e}")

@@ -39,8 +39,8 @@ except ImportError as e:  # the callers turn this into "refused to start"
     raise ImportError(f"the dds adapter needs the cyclonedds package: pip install 'gmn-edge[dds]' ({e})") from None
 
 from gmn_edge import topics
-from gmn_edge.actuators import Sink
 from gmn_edge.faults import ActuatorFault, CameraFault
+from gmn_edge.sink import Sink
 
 T = topics.dds_type_name
 

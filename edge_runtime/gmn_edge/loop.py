@@ -36,9 +36,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from gmn_edge.actuators import command
 from gmn_edge.faults import EXIT_HANG, EdgeFault, ModelFault, StepOverrun
 from gmn_edge.motion import MotionState
+from gmn_edge.sink import command
 
 
 @dataclass

@@ -18,8 +18,8 @@ import time
 from typing import Optional
 
 from gmn_edge import topics
-from gmn_edge.actuators import Sink
 from gmn_edge.faults import ActuatorFault, CameraFault
+from gmn_edge.sink import Sink
 
 
 def _node(name: str):

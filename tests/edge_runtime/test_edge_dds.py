@@ -27,8 +27,9 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
 from gmn_edge import dds, topics  # noqa: E402
-from gmn_edge.actuators import command, open_sink  # noqa: E402
+from gmn_edge.actuators import open_sink  # noqa: E402
 from gmn_edge.faults import EXIT_CAMERA, CameraFault  # noqa: E402
+from gmn_edge.sink import command  # noqa: E402
 
 MAX_FRAMES = 300  # 15 s at 20 Hz: the most any test publishes
 DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
