@@ -28,7 +28,7 @@ from typing import Literal, Optional
 import torch
 from torch import nn
 
-from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, publish, write_sidecar
+from gmn.export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, publish, write_sidecar
 from gmn.models.policy import OBS_KEYS
 from gmn.models.state import PolicyState, state_spec
 
@@ -110,7 +110,7 @@ def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[s
 
 def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], dict]:
     """Write ``policy.onnx``; returns (path, sidecar state entries, observation mapping)."""
-    from export.verify import synthetic_observations
+    from gmn.export.verify import synthetic_observations
 
     spec = state_spec(policy.config, 1, policy.num_nodes)
     names = [s.name for s in spec]
@@ -151,7 +151,7 @@ def quantize_policy(path: Path, quantize: str) -> dict:
 
 
 def export_resnet(out_dir: Path, weights: Optional[str], seed: int) -> tuple[Path, nn.Module]:
-    from export.perception import RESNET_INPUT, ResNetFeatures
+    from gmn.export.perception import RESNET_INPUT, ResNetFeatures
 
     model = ResNetFeatures(weights, seed)
     path = out_dir / RESNET_FILE
@@ -162,7 +162,7 @@ def export_resnet(out_dir: Path, weights: Optional[str], seed: int) -> tuple[Pat
 
 def export_detector(out_dir: Path, detector: str, categories, label_map: str, size: tuple[int, int],
                     score_threshold: float) -> tuple[Path, nn.Module, dict]:
-    from export.perception import DetrPerNode, build_label_map, load_detr
+    from gmn.export.perception import DetrPerNode, build_label_map, load_detr
 
     detr = load_detr(detector)
     mapping = build_label_map(detr.config.id2label, categories, label_map)
@@ -177,7 +177,7 @@ def export_detector(out_dir: Path, detector: str, categories, label_map: str, si
 
 def _image_preprocessing(size: tuple[int, int]) -> dict:
     """What the robot feeds an image model: uint8 RGB NHWC at ``size``; normalisation is in the graph."""
-    from export.perception import IMAGENET_MEAN, IMAGENET_STD
+    from gmn.export.perception import IMAGENET_MEAN, IMAGENET_STD
 
     return {"input": "image", "layout": "NHWC", "dtype": "uint8", "color": "RGB", "size": list(size),
             "resize": "area", "normalisation": "inside the graph: (x - 255 mean) / (255 std)",
@@ -303,7 +303,7 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
     models = {"policy": model_entry(path, quantization=quantization)}
     verification = {}
     if verify:
-        from export.verify import verify_policy
+        from gmn.export.verify import verify_policy
 
         v = verify_policy(policy, str(path), state_entries, steps=verify_steps,
                           atol=QUANTIZED_ATOL if quantize else 1e-4, rtol=QUANTIZED_RTOL if quantize else 0.0,
@@ -314,13 +314,13 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
               f"agree {v['actions_agree']}/{v['actions_total']})")
     preprocessing = {}
     if resnet:
-        from export.perception import RESNET_INPUT
+        from gmn.export.perception import RESNET_INPUT
 
         path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
         models["resnet"] = model_entry(path, weights=module.weights_tag)
         preprocessing["resnet"] = _image_preprocessing(RESNET_INPUT)
         if verify:
-            from export.verify import verify_image_model
+            from gmn.export.verify import verify_image_model
 
             verification["resnet"] = verify_image_model(module, str(path), RESNET_INPUT)
     if detector is not None:
@@ -329,7 +329,7 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
         models["detector"] = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
         preprocessing["detector"] = _image_preprocessing(size)
         if verify:
-            from export.verify import verify_image_model
+            from gmn.export.verify import verify_image_model
 
             verification["detector"] = verify_image_model(module, str(path), size)
     for name, entry in models.items():

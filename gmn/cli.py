@@ -19,7 +19,7 @@ SUBCOMMANDS: dict[str, object] = {
     "quickstart": "gmn.quickstart:quickstart",
     "model-info": "gmn.models.info:model_info",
     "data": {"synth": "gmn.envs.synth.generate:synth", "episodes": "gmn.envs.episodes:make_episodes"},
-    "export": "export.onnx_export:export",
+    "export": "gmn.export.onnx_export:export",
     "edge-sim": "gmn.edge_sim:edge_sim",
     "report": "gmn.eval.report:report",
     "trajectories": "gmn.eval.trajectory:trajectories",

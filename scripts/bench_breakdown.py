@@ -37,7 +37,7 @@ def main() -> None:
     args = p.parse_args()
 
     from bench_latency import save_checkpoint, timed_interleaved
-    from export.onnx_export import export
+    from gmn.export.onnx_export import export
     from gmn.models.config import ModelConfig
     from gmn.models.info import steady_state
     from gmn.models.checkpoint import load_policy_from_checkpoint

@@ -6,7 +6,7 @@
 
 Models are built at the paper's size (``ModelConfig()`` defaults: d = 256, T = 35, LSTM 512,
 L_s = L_t = 2, the 22-category ai2thor vocabulary) with random weights, exported by
-``export.onnx_export.export`` to a temporary folder, and timed at the steady state (full memory,
+``gmn.export.onnx_export.export`` to a temporary folder, and timed at the steady state (full memory,
 ``gmn.models.info.steady_state``). Perception is ResNet-18 at 224² plus a randomly initialised
 DETR-ResNet-50 (6 + 6 layers, 100 queries, 91 COCO classes — the architecture of facebook/detr-
 resnet-50, no download) at ``--detector-size``. "perception + policy" is the runtime's own path,
@@ -79,7 +79,7 @@ def save_detr_r50(path: Path) -> None:
     """DETR-ResNet-50's architecture (transformers' own ResNet backbone), random weights."""
     from transformers import DetrConfig, DetrForObjectDetection, ResNetConfig
 
-    from export.perception import COCO_NAMES
+    from gmn.export.perception import COCO_NAMES
 
     torch.manual_seed(0)
     names = sorted(set(COCO_NAMES.values()))
@@ -108,8 +108,8 @@ def main() -> None:
     p.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = p.parse_args()
 
-    from export.onnx_export import export
-    from export.perception import DetrPerNode, ResNetFeatures, build_label_map, load_detr
+    from gmn.export.onnx_export import export
+    from gmn.export.perception import DetrPerNode, ResNetFeatures, build_label_map, load_detr
     from gmn.models.config import ModelConfig
     from gmn.models.info import steady_state
     from gmn.models.checkpoint import load_policy_from_checkpoint

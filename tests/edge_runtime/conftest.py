@@ -35,7 +35,7 @@ def edge_checkpoints(tmp_path_factory):
 @pytest.fixture(scope="session")
 def model_dir(tmp_path_factory, edge_checkpoints) -> Path:
     """A complete export: policy (stream) + resnet18 + detector (64x64 input)."""
-    from export.onnx_export import export
+    from gmn.export.onnx_export import export
 
     detr = save_tiny_detr(tmp_path_factory.mktemp("edge_detr") / "detr", {0: "refrigerator", 1: "sink", 2: "tv"})
     out = tmp_path_factory.mktemp("edge_model")
@@ -47,7 +47,7 @@ def model_dir(tmp_path_factory, edge_checkpoints) -> Path:
 def policy_dirs(tmp_path_factory, edge_checkpoints) -> dict[str, Path]:
     """Policy-only exports (no perception) per memory mode, for sim-in-the-loop. Unverified at
     export (saves ~20 s): the sim test compares against PyTorch itself."""
-    from export.onnx_export import export
+    from gmn.export.onnx_export import export
 
     out = {}
     for mode, ckpt in edge_checkpoints.items():

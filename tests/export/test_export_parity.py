@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from export.onnx_export import export
-from export.verify import ParityError, synthetic_observations, verify_policy
+from gmn.export.onnx_export import export
+from gmn.export.verify import ParityError, synthetic_observations, verify_policy
 from gmn.models.policy import OBS_KEYS
 from gmn.models.checkpoint import load_policy_from_checkpoint
 
@@ -100,7 +100,7 @@ def test_failed_verification_keeps_the_previous_export(tmp_path, checkpoints, mo
     def disagree(*args, **kwargs):
         raise ParityError("simulated disagreement")
 
-    monkeypatch.setattr("export.verify.verify_policy", disagree)
+    monkeypatch.setattr("gmn.export.verify.verify_policy", disagree)
     with pytest.raises(ParityError):
         export(str(checkpoints["window"]), str(tmp_path), resnet=False)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # the good export, untouched

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from export.onnx_export import export
-from export.perception import DetrPerNode, build_label_map, load_detr
-from export.sidecar import read_sidecar
+from gmn.export.onnx_export import export
+from gmn.export.perception import DetrPerNode, build_label_map, load_detr
+from gmn.export.sidecar import read_sidecar
 
 
 @pytest.fixture(scope="module")

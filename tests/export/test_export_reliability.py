@@ -7,8 +7,8 @@ import json
 import pytest
 import torch
 
-from export.onnx_export import export
-from export.verify import ParityError, verify_policy
+from gmn.export.onnx_export import export
+from gmn.export.verify import ParityError, verify_policy
 from gmn.models.checkpoint import load_policy_from_checkpoint
 
 
