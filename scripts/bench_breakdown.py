@@ -37,10 +37,10 @@ def main() -> None:
     args = p.parse_args()
 
     from bench_latency import save_checkpoint, timed_interleaved
-    from export.onnx_export import export
+    from gmn.export.onnx_export import export
     from gmn.models.config import ModelConfig
     from gmn.models.info import steady_state
-    from gmn.train.module import load_policy_from_checkpoint
+    from gmn.models.checkpoint import load_policy_from_checkpoint
     from gmn_edge.model import EdgeModel
 
     load_before = os.getloadavg()
