@@ -1,4 +1,4 @@
-"""``gmn export``: checkpoint → ONNX policy step + perception models + sidecar, verified (SPEC §5).
+"""``gmn export``: checkpoint → ONNX policy step + perception models + sidecar, verified (docs/export.md).
 
 Exporter choice (*decision*): the TorchScript exporter (``dynamo=False``). The step is a fixed
 graph (no data-dependent control flow), the exporter writes one self-contained file (the dynamo
@@ -8,9 +8,9 @@ that it really is dynamic is checked by running onnxruntime at batch 1 and 2.
 
 ``quantize`` (opt-in) stores weights as int8 with onnxruntime's ``quantize_dynamic`` (per-channel
 int8 weights, activations quantized at run time; the ops are in every onnxruntime CPU build):
-``"lstm"`` turns the ONNX ``LSTM`` into ``DynamicQuantizeLSTM`` — it reads 38 MB of float32
-weights per step, memory-bound, ~2.2 ms of the paper-size step on one core here, 9.6 MB as int8 —
-and ``"all"`` also every ``MatMul`` / ``Gemm``. Not exact: the export then checks the int8 model
+``"lstm"`` turns the ONNX ``LSTM`` into ``DynamicQuantizeLSTM`` — its float32 weights are the
+largest read of a memory-bound step, 4× smaller as int8 (docs/export.md) — and ``"all"`` also
+every ``MatMul`` / ``Gemm``. Not exact: the export then checks the int8 model
 against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many
 greedy actions agree.
 """

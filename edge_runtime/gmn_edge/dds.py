@@ -94,10 +94,11 @@ class Image_(IdlStruct, typename=T("sensor_msgs/msg/Image")):
 
 def _octet_sequence_as_bytes(cls, field: str) -> bool:
     """Make ``cls.field`` (a sequence<octet>) travel as one ``bytes`` object instead of a list of
-    ints — the same bytes on the wire (align 4, uint32 length, the octets), ~1000x faster for a
-    640x480 image. The declared type stays sequence<octet>, so the XTypes type object announced in
-    discovery is ROS 2's. Uses the binding's internals: returns False (and the slow path stays,
-    still correct) where they differ; a test checks it holds on the tested version."""
+    ints — the same bytes on the wire (align 4, uint32 length, the octets), far faster for an
+    image (docs/edge_runtime.md, ROS 2). The declared type stays sequence<octet>, so the XTypes
+    type object announced in discovery is ROS 2's. Uses the binding's internals: returns False
+    (and the slow path stays, still correct) where they differ; a test checks it holds on the
+    tested version."""
     try:
         from cyclonedds.idl._machinery import BytesMachine, PlainCdrV2SequenceOfPrimitiveMachine
 

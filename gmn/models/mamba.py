@@ -18,7 +18,8 @@ mamba-ssm. Unlike mamba-ssm:
   and SSM state alike), so one scan replays a rollout whose episodes end mid-sequence — exactly
   the loop of ``state × keep_t`` then ``step``.
 - On CPU, outside tracing, the recurrence itself runs in ``gmn.models.selective_scan`` (a fused C
-  loop, forward and backward; ~10× the eager loop at a training batch) when it could be built.
+  loop, forward and backward, much faster than the eager loop: docs/training.md, *Throughput*)
+  when it could be built.
 - ``valid`` (B, L) marks real tokens; a token with ``valid = 0`` is zeroed at the input and its
   step size Δ is set to 0, so the SSM state passes it unchanged (exp(0·A) = 1, Δ·B·u = 0) and its
   output is 0. Leading invalid tokens (unfilled FIFO slots) are therefore exactly equivalent to the
@@ -51,8 +52,8 @@ tracks, T = 35) 6.3 M; training-sized rescans (B·N in the hundreds) stay on the
 def softplus(x: Tensor) -> Tensor:
     """``F.softplus`` (β = 1). While tracing (the ONNX export) it is written as
     ReLU(x) + log(1 + exp(-|x|)), the same function to float rounding (|difference| < 1e-7):
-    onnxruntime's ``Softplus`` kernel is scalar — 170 µs for the (22, 512) Δ of one block on one
-    core, 43 µs for these five vectorised ops (measured alone in onnxruntime)."""
+    onnxruntime's ``Softplus`` kernel is scalar, these five ops are vectorised (timings:
+    docs/export.md, *The traced Mamba block*)."""
     if torch.jit.is_tracing():
         return F.relu(x) + torch.log(1.0 + torch.exp(-x.abs()))
     return F.softplus(x)
@@ -68,9 +69,8 @@ def linear_scan(decay: Tensor, drive: Tensor, h0: Optional[Tensor] = None) -> Te
     precomputed for all L, the sequence is split once along L keeping a length-1 dim, and the
     states are concatenated once — no per-token index/unsqueeze/exp/einsum. *Why not a parallel
     (log-depth) scan*: at L = 22 its O(L log L) element work made the exported block slower in
-    onnxruntime on one core than this O(L) loop (one d = 256 block, L = 22, interleaved on a loaded
-    2-core machine: Hillis-Steele 4.3 ms, chunked (5) 2.9 ms, reference loop 2.5 ms, this 2.0 ms);
-    on a CPU what costs is element work and op count, not depth.
+    onnxruntime on one core than this O(L) loop (docs/export.md, *The traced Mamba block*); on a
+    CPU what costs is element work and op count, not depth.
     """
     hs = []
     h = None if h0 is None else h0.unsqueeze(1)  # (B, 1, D, S)
@@ -85,8 +85,8 @@ class MambaState(NamedTuple):
 
     *Layout*: d_inner last — the transpose of mamba_ssm's inference cache ((B, d_inner, d_conv),
     (B, d_inner, d_state)). Every per-token broadcast and slice then runs along contiguous rows of
-    d_inner; onnxruntime runs a broadcast over a size-16 innermost dim ~4× slower (209 vs 49 µs for
-    Δ ⊗ A of 22 tracks) and slices the innermost dim as a strided copy."""
+    d_inner; onnxruntime is slow at broadcasts over a short (d_state = 16) innermost dim and
+    slices the innermost dim as a strided copy (docs/export.md, *The traced Mamba block*)."""
 
     conv: Tensor  # (B, d_conv - 1, d_inner): the last d_conv - 1 conv inputs, oldest first
     ssm: Tensor  # (B, d_state, d_inner)
@@ -183,7 +183,7 @@ class Mamba(nn.Module):
         when the kernel is available; while tracing (the ONNX export) fast when (B, L, d_inner,
         d_state) has at most ``FAST_SCAN_MAX_ELEMENTS`` elements; the reference loop otherwise.
         *Why linear_scan only for the traced graph*: its gain is in onnxruntime's per-op cost; in
-        PyTorch eager the reference loop is as fast at batch 1 and twice as fast at batch 16.
+        PyTorch eager the reference loop is no slower (docs/training.md, *Throughput*).
         """
         if method not in ("auto", "fast", "sequential", "fused"):
             raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast', 'sequential' or 'fused'")
@@ -256,8 +256,8 @@ class Mamba(nn.Module):
         """Depthwise conv of u_pad (B, L + d_conv - 1, d_inner) -> (B, L, d_inner), no activation.
 
         ``F.conv1d`` in eager; while tracing, the sum of d_conv shifted slices times per-channel
-        weights (the same products: onnxruntime's depthwise ``Conv`` plus the two layout
-        transposes around it cost ~3× these slices, 140 vs 45 µs for one (22, 512) block)."""
+        weights (the same products; onnxruntime's depthwise ``Conv`` needs two layout transposes
+        around it and costs more than these slices: docs/export.md, *The traced Mamba block*)."""
         w = self.conv1d.weight[:, 0, :]  # (d_inner, d_conv)
         if torch.jit.is_tracing():
             last = self.d_conv - 1  # slice ends relative to the end: constants in the graph

@@ -1,7 +1,7 @@
 """Perception for the offline format: ResNet-18 feature maps and detector appearance features.
 
 ``Perception.forward`` maps RGB frames to the torchvision ResNet-18 trunk's conv5 output V
-(512x7x7 on the 224x224-resized, ImageNet-normalised frame, SPEC §3) and its conv4 map.
+(512x7x7 on the 224x224-resized, ImageNet-normalised frame, docs/data_format.md) and its conv4 map.
 ``roi_features`` gives each detection a 256-d appearance feature taken from the *image*: ROI-Align
 of conv4 (2x2 cells) and conv5 (mean) inside the box, projected 1536 -> 256 by a fixed seeded
 Gaussian matrix (a stand-in for DETR's decoder embedding; it depends on what the box shows).
@@ -75,7 +75,7 @@ class Perception(nn.Module):
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
     """``auto``: bf16 autocast where the hardware runs it natively (CPU AMX/AVX512-BF16, CUDA),
-    which measured ~2.5x faster than fp32 for ResNet-18 on this project's CPU; else fp32."""
+    which is much faster than fp32 for ResNet-18 (docs/benchmark.md, *Precision, measured*); else fp32."""
     if precision not in ("auto", "fp32", "bf16"):
         raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {precision!r}")
     if precision == "fp32":

@@ -218,7 +218,7 @@ def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, percept
             with torch.inference_mode(), torch.autocast(device.type, dtype=autocast_dtype or torch.float32,
                                                         enabled=autocast_dtype is not None):
                 c5, c4 = perception(batch)
-            with torch.inference_mode():  # ROI-Align in fp32: its bf16 CPU kernel is ~25x slower
+            with torch.inference_mode():  # ROI-Align in fp32: its bf16 CPU kernel is far slower (docs/benchmark.md)
                 roi = perception.roi_features(c5.float(), c4.float(), rois, IMAGE_SIZE)
             c5, roi = c5.float().cpu().numpy(), roi.cpu().numpy()
             t_render += tb - ta

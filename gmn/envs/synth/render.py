@@ -1,14 +1,14 @@
 """Egocentric renderer: a per-pixel z-buffer rasteriser of convex polygons (numpy + OpenCV).
 
-Camera (SPEC §4; documented in docs/benchmark.md): pinhole, 300x300, 90° field of view (square, so
-horizontal = vertical, as AI2-THOR's), at 1.5 m above the floor, yaw = the state's rotation
+Camera (docs/benchmark.md, *Conventions and decisions*): pinhole, 300x300, 90° field of view
+(square, so horizontal = vertical, as AI2-THOR's), at 1.5 m above the floor, yaw = the state's rotation
 (0 faces +z, 90 faces +x), pitched down by the state's horizon (0 or 30 degrees).
 
 Why this design: each polygon is clipped to the near plane, filled with ``cv2.fillConvexPoly``
 (C speed, sub-pixel vertices) inside its bounding box, and z-tested per pixel against an
 inverse-depth buffer. Inverse depth is affine in screen coordinates for a planar polygon, so a
 polygon's depth over its mask is one fused numpy expression — exact occlusion without a GPU or an
-OpenGL context, ~10 ms a frame for a few hundred polygons. The same pass fills a face-index buffer,
+OpenGL context (frame times: docs/benchmark.md). The same pass fills a face-index buffer,
 from which the object-instance buffer (visibility, detector boxes) and the colour image come.
 """
 
