@@ -1,4 +1,4 @@
-# Paper settings (Graph-MambaNav on AI2-THOR, SPEC §1-§2): 22 categories, d = 256, T = 35,
+# Paper settings (Graph-MambaNav on AI2-THOR; the task: docs/task.md): 22 categories, d = 256, T = 35,
 # A3C recipe (here synchronous A2C over 12 envs, the field's 12 workers), 30-step training episodes.
 # Data: the AI2-THOR offline data (AI2Thor_offline_data_2.0.2 layout) placed at env.data_dir.
 # Ablations: gmn fit --config configs/ai2thor.yaml --config configs/ablations/<row>.yaml

@@ -1,5 +1,5 @@
-# Paper settings on RoboTHOR (SPEC §1-§2): the 12 RoboTHOR categories, d = 256, T = 35, A3C recipe.
-# Data: RoboTHOR offline data in the same per-scene format (SPEC §3) with a splits.json
+# Paper settings on RoboTHOR (the task: docs/task.md): the 12 RoboTHOR categories, d = 256, T = 35, A3C recipe.
+# Data: RoboTHOR offline data in the same per-scene format (docs/data_format.md) with a splits.json
 # (60 train / 5 val / 10 test apartments, paper Sec. V-A) at env.data_dir.
 seed_everything: 0
 trainer:

@@ -1,4 +1,4 @@
-"""``gmn export``: a checkpoint → a folder a CPU-only robot runs with ``gmn-edge`` (SPEC §5).
+"""``gmn export``: a checkpoint → a folder a CPU-only robot runs with ``gmn-edge`` (docs/export.md).
 
 ::
 

@@ -1,4 +1,4 @@
-"""Perception models in exportable form: image → the policy's observation inputs (SPEC §1, §3).
+"""Perception models in exportable form: image → the policy's observation inputs (docs/export.md).
 
 ``ResNetFeatures``: uint8 RGB image (B, 224, 224, 3) → V (B, 512, 7, 7), the ResNet-18 trunk with
 the ImageNet normalisation *inside* the graph, so the robot only resizes (the sidecar says how).
@@ -9,7 +9,7 @@ feature maps were computed with — or a local torchvision state dict.
 ``det_boxes`` (B, N, 4) xyxy in [0, 1] and ``det_scores`` (B, N), from a transformers
 ``DetrForObjectDetection``: DETR's post-processing (softmax, no-object dropped, each query's best
 class), then a label map from the detector's classes to the vocabulary, then the highest-
-confidence query per category (SPEC §1: "highest-confidence instance per category"); categories
+confidence query per category (as the offline data's detections: docs/data_format.md); categories
 below ``score_threshold`` are all zeros, the policy's "not detected". The feature is the query's
 decoder output (256-d, as in the field's DETR features).
 """

@@ -1,4 +1,4 @@
-"""Parity of the exported models with PyTorch (run by ``gmn export``; SPEC §5).
+"""Parity of the exported models with PyTorch (run by ``gmn export``; docs/export.md, *Verification*).
 
 ``verify_policy`` plays whole synthetic episodes through the PyTorch ``step`` and through
 onnxruntime side by side, at each batch size given (two: exporters can silently freeze a

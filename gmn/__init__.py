@@ -4,7 +4,7 @@ __version__ = "0.1.0"
 
 
 def _register_envs() -> None:
-    # Registered on `import gmn` so `gymnasium.make("gmn/ObjectNav-v0", ...)` works (issue 3).
+    # Registered on `import gmn`, so `gymnasium.make("gmn/ObjectNav-v0", ...)` needs no other setup.
     try:
         from gymnasium.envs.registration import register, registry
     except ImportError:  # pragma: no cover - gymnasium is a hard dependency

@@ -1,5 +1,5 @@
 """``gmn edge-sim``: sim-in-the-loop — the edge runtime's own control loop and ONNX policy against
-the offline benchmark (SPEC §5; issue 6).
+the offline benchmark (docs/edge_runtime.md, *Sim-in-the-loop*).
 
 ::
 

@@ -1,5 +1,5 @@
 """Per-step latency of the exported policy and of perception + policy: onnxruntime vs PyTorch eager,
-1 and 2 threads, printed as a Markdown table (SPEC §5, issue 6).
+1 and 2 threads, printed as a Markdown table (docs/edge_runtime.md, *Latency*).
 
     nice -n 10 .venv/bin/python scripts/bench_latency.py                  # paper size, stream + window
     nice -n 10 .venv/bin/python scripts/bench_latency.py --modes stream --no-detector --rounds 5

@@ -1,4 +1,4 @@
-"""Discrete actions → motion primitives (paper / SPEC §2: 0.25 m forward, 45° turns, 30° pitch).
+"""Discrete actions → motion primitives (the task's: 0.25 m forward, 45° turns, 30° pitch).
 
 The defaults are the benchmark's; a robot owner overrides them with ``--motion motion.json``
 (any subset of the fields below). Each command carries both forms of the same motion:

@@ -1,4 +1,4 @@
-"""Affinity priors A (paper §I, §IV-B; SPEC §3 "Affinity prior").
+"""Affinity priors A (paper §I, §IV-B; docs/priors.md).
 
 A is an N×N float32 matrix over the vocabulary's categories, symmetric, in [0, 1], with diagonal
 1. It initialises the edge features ``e_ij = φ_edge(A[i, j])`` of the local branch and orders the
@@ -251,7 +251,7 @@ def cooccurrence_prior(
     scenes: list[str] | None = None,
     radius: float = COOCCURRENCE_RADIUS,
 ) -> np.ndarray:
-    """Affinity prior estimated from the objects of training scenes (SPEC §3): (N, N) float32.
+    """Affinity prior estimated from the objects of training scenes (docs/priors.md): (N, N) float32.
 
     For categories a ≠ b, over the scenes (default: :func:`training_scenes`, never val/test, so
     the prior carries no validation- or test-scene information):

@@ -1,4 +1,5 @@
-"""Object vocabularies as data (SPEC §1: the vocabulary is configuration, never hard-coded).
+"""Object vocabularies as data: configuration, never hard-coded (AI2-THOR has 22 categories,
+RoboTHOR 12, a robot its own).
 
 A vocabulary is a JSON file with ``name``, ``categories`` (the node order of the object graph and
 the 1-based label order of the offline detection files) and ``room_types`` (which categories can
@@ -14,7 +15,7 @@ from pathlib import Path
 
 VOCABULARY_DIR = Path(__file__).parent / "vocabularies"
 
-# AI2-THOR scene numbering: FloorPlan{offset + k}, k = 1..30 (SPEC §2).
+# AI2-THOR scene numbering: FloorPlan{offset + k}, k = 1..30 (docs/task.md, *Splits*).
 ROOM_TYPE_OFFSETS = {"kitchen": 0, "living_room": 200, "bedroom": 300, "bathroom": 400}
 
 

@@ -1,5 +1,5 @@
-"""The quick data check `gmn fit` runs once per scene before training (issue: a missing HDF5 entry
-used to be found only mid-rollout, when an episode first reached that state)."""
+"""The quick data check `gmn fit` runs once per scene before training, so a missing HDF5
+entry is named up front instead of mid-rollout, when an episode first reaches that state."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fixed evaluation episodes (SPEC §2: 250 per room type, the same list for every run and method).
+"""Fixed evaluation episodes: 250 per room type, the same list for every run and method (docs/task.md).
 
 ``gmn data episodes --data_dir DIR --split test`` samples, per room type of the split, episodes
 (scene, target, start state, shortest path L) and writes them as JSON; ``ObjectNavEnv(episodes=...)``

@@ -1,4 +1,4 @@
-"""``gmn/ObjectNav-v0``: object-goal navigation over offline scenes (SPEC §2, the field's protocol).
+"""``gmn/ObjectNav-v0``: object-goal navigation over offline scenes (the field's protocol: docs/task.md).
 
 ::
 
@@ -71,7 +71,7 @@ class ObjectNavEnv(gym.Env):
         max_steps: step limit; None = 30 for train, 100 for val/test (200 in living rooms).
         episodes: a fixed episode list (path to a ``gmn data episodes`` file, or the list itself);
             ``reset()`` then walks it in order (``reset(seed=...)`` rewinds it to the start).
-        step_penalty, success_reward, move_ahead_reward: SPEC §2 rewards.
+        step_penalty, success_reward, move_ahead_reward: the protocol's rewards (docs/task.md, *Rewards*).
         shaping_coef: L-sTDE shaping, ``+coef × (d_before − d_after)`` in path nodes; 0 = off.
         start_max_distance: curriculum cap, in actions to the nearest state where the target is
             visible (so L <= cap + 1 nodes); None = anywhere. Settable

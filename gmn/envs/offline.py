@@ -1,4 +1,4 @@
-"""Reader of one offline scene in the field's format (SPEC §3, ``AI2Thor_offline_data_2.0.2``).
+"""Reader of one offline scene in the field's format (docs/data_format.md, ``AI2Thor_offline_data_2.0.2``).
 
 One reader serves both the real AI2-THOR offline data and the scenes ``gmn data synth`` writes::
 
@@ -57,7 +57,7 @@ def detection_file(num_categories: int) -> str:
 
 
 class SceneFormatError(ValueError):
-    """A scene folder does not follow SPEC §3; the message names the scene and the file."""
+    """A scene folder does not follow docs/data_format.md; the message names the scene and the file."""
 
     def __init__(self, scene: str, file: str, message: str):
         self.scene, self.file = scene, file
@@ -269,7 +269,8 @@ class OfflineScene:
             raise SceneFormatError(self.name, str(self.path), "scene folder does not exist")
         for file in (GRAPH_FILE, VISIBILITY_FILE, RESNET_FILE, self.detection_file):
             if not (self.path / file).is_file():
-                raise SceneFormatError(self.name, file, f"missing (expected {self.path / file}, SPEC §3)")
+                raise SceneFormatError(self.name, file,
+                                       f"missing (expected {self.path / file}, docs/data_format.md)")
         self._loaded = False
         self._h5: dict[str, object] = {}
         self._datasets: dict[str, dict[str, object]] = {}
@@ -409,7 +410,7 @@ class OfflineScene:
             }
             for action, cell in candidates.items():
                 if action in (LOOK_UP, LOOK_DOWN) and cell[3] not in self.horizons:
-                    continue  # LookUp at 0 / LookDown at 30 fail (SPEC §2)
+                    continue  # LookUp at 0 / LookDown at 30 fail (docs/task.md, *Actions and states*)
                 j = cells.get(cell)
                 if j is not None and (i, j) in edges:
                     table[i, action] = j
@@ -526,7 +527,7 @@ class OfflineScene:
         return np.unique(np.concatenate(parts)) if parts else np.zeros((0,), np.int64)
 
     def is_visible(self, state: str, category: str) -> bool:
-        """Success test of SPEC §2: an instance of ``category`` is visible at ``state``."""
+        """Success test (docs/task.md, *Success*): an instance of ``category`` is visible at ``state``."""
         return category in self.visible_categories(state)
 
     def distances(self, category: str) -> np.ndarray:
@@ -608,7 +609,7 @@ class OfflineScene:
         return mask
 
     def shortest_path_length(self, state: str, category: str) -> int | None:
-        """SPEC §2's L: nodes on the shortest path from ``state`` to a state where ``category`` is
+        """L (docs/task.md): nodes on the shortest path from ``state`` to a state where ``category`` is
         visible (actions + 1, so an optimal episode ending with Done has SPL 1); None if unreachable."""
         d = int(self.distances(category)[self.state_index(state)])
         return None if d < 0 else d + 1

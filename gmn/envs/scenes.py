@@ -1,4 +1,4 @@
-"""Scene names, room types and train/val/test splits of an offline data root (SPEC §2, §3).
+"""Scene names, room types and train/val/test splits of an offline data root (docs/task.md, *Splits*).
 
 Two kinds of roots are supported by the same rules:
 
@@ -20,7 +20,7 @@ from gmn.data.vocabulary import ROOM_TYPE_OFFSETS
 
 SPLITS = ("train", "val", "test")
 SPLITS_FILE = "splits.json"
-# A folder is a scene when it has the state graph; every other SPEC §3 file is checked on open.
+# A folder is a scene when it has the state graph; every other file of docs/data_format.md is checked on open.
 SCENE_MARKER = "graph.json"
 
 # "FloorPlan12", "FloorPlan212_physics" (SAVN's naming) -> 12, 212.
@@ -93,7 +93,8 @@ def list_scenes(data_dir: str | Path, split: str) -> list[str]:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     root = Path(data_dir)
     if not root.is_dir():
-        raise ValueError(f"data_dir {str(root)!r} is not a directory (expected an offline data root, SPEC §3)")
+        raise ValueError(f"data_dir {str(root)!r} is not a directory "
+                         "(expected an offline data root, docs/data_format.md)")
     splits = read_splits(root)
     if splits is not None:
         names = sorted(splits[split])

@@ -1,4 +1,4 @@
-"""Top-down map of a scene from the offline format alone (SPEC §3).
+"""Top-down map of a scene from the offline format alone (docs/data_format.md).
 
 Reads ``grid.json`` (reachable points) and, when present, ``metadata.json`` (objects; the built-in
 generator also writes room bounds and furniture footprints) — so it works on real AI2-THOR

@@ -1,4 +1,4 @@
-"""ObjectNav metrics (SPEC §2): SR and SPL over path-length buckets, per room type and target.
+"""ObjectNav metrics (docs/task.md, *Metrics*): SR and SPL over path-length buckets, per room type and target.
 
 An episode record is a dict with at least ``success`` (bool), ``path_length`` P and
 ``shortest_path_length`` L. The field's convention (SAVN ``compute_spl``): P is the episode length

@@ -1,4 +1,4 @@
-"""Model configuration: every switch of the paper's tables is a field here (SPEC §1).
+"""Model configuration: every switch of the paper's tables (I, IV, V) is a field here.
 
 The dataclass *is* the schema: LightningCLI exposes it as ``--model.config.*`` and YAML files in
 ``configs/`` mirror it key for key. Checkpoints store it so a model rebuilds from the checkpoint

@@ -3,7 +3,7 @@
 Convention (cleanrl): ``dones[t] = 1`` means the observation at step t is the first of a new
 episode, so the value of step t must not be bootstrapped into step t-1. ``next_done`` plays that
 role for the observation after the rollout. With ``lam = 1`` this is the A3C n-step return the
-field uses (SPEC §2: GAE λ 1.0).
+field uses (GAE λ 1.0, docs/task.md).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ from typing import Literal, Optional
 
 @dataclass
 class AlgoConfig:
-    """The RL algorithm. Defaults are the paper's A3C recipe (SPEC §2), run synchronously (A2C)."""
+    """The RL algorithm. Defaults are the paper's A3C recipe (docs/task.md), run synchronously (A2C)."""
 
     algorithm: Literal["a2c", "ppo", "dagger"] = "a2c"
     """'a2c' (paper recipe, one update per rollout), 'ppo' (clipped, epochs, minibatches by env) or

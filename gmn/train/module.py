@@ -146,7 +146,7 @@ class NavigationModule(L.LightningModule):
         self._t_last = time.perf_counter()
         logger = self.logger
         if logger is not None and type(logger).__name__ == "WandbLogger":
-            # Plot everything against environment steps, not optimiser steps (SPEC §6).
+            # W&B would plot against optimiser steps: plot everything against environment steps instead.
             logger.experiment.define_metric("env_steps")
             logger.experiment.define_metric("*", step_metric="env_steps")
             logger.experiment.config.update({"algo": asdict(self.algo), "env": asdict(self.env_cfg),

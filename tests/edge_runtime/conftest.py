@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# DDS (the dds adapter's tests, issue 15) discovers peers by multicast on the default interface: pin
+# DDS (the dds adapter's tests) discovers peers by multicast on the default interface: pin
 # every participant of this process and of its subprocesses (they inherit the environment) to
 # loopback, before anything can import cyclonedds, and keep off domain 0 (a ROS 2 machine's default).
 DDS_LOOPBACK_CONFIG = ('<CycloneDDS><Domain><General><Interfaces><NetworkInterface address="127.0.0.1"/>'

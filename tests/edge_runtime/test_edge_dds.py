@@ -1,4 +1,4 @@
-"""The dds adapter (issue 15): ROS 2 topics over plain DDS, with real DDS traffic on loopback.
+"""The dds adapter: ROS 2 topics over plain DDS, with real DDS traffic on loopback.
 
 conftest.py pins every DDS participant to 127.0.0.1 and a domain id of its own before cyclonedds is
 imported; subprocesses inherit that environment. Traffic is bounded: the image publisher sends at

@@ -1,5 +1,5 @@
-"""The robot gets its Stop on every way out, and is never told it stopped when it did not (issue 11
-items 8-11): signals, a bug, a closed sink, bad frames, an unresolvable UDP host, the folder camera's end."""
+"""The robot gets its Stop on every way out, and is never told it stopped when it did not:
+signals, a bug, a closed sink, bad frames, an unresolvable UDP host, the folder camera's end."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fixtures of the env tests: tiny scenes in the SPEC §3 format (see ``tiny_scene.py``)."""
+"""Fixtures of the env tests: tiny scenes in the offline format (``tiny_scene.py``, docs/data_format.md)."""
 
 from __future__ import annotations
 

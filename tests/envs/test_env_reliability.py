@@ -1,4 +1,4 @@
-"""Bad scene data is named before it can do harm (issue 11 items 12, 13): NaN or inf in the
+"""Bad scene data is named before it can do harm: NaN or inf in the
 features names the scene, the state and the file; a missing HDF5 entry stops `gmn fit` before training."""
 
 from __future__ import annotations

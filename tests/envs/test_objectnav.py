@@ -1,4 +1,4 @@
-"""gmn/ObjectNav-v0: gymnasium API, SPEC §2 rewards, success, step limits, sampling, vector envs."""
+"""gmn/ObjectNav-v0: gymnasium API, docs/task.md's rewards, success, step limits, sampling, vector envs."""
 
 from __future__ import annotations
 

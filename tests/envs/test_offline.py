@@ -1,4 +1,4 @@
-"""OfflineScene: reading the SPEC §3 format, transitions, shortest paths, clear errors."""
+"""OfflineScene: reading docs/data_format.md's format, transitions, shortest paths, clear errors."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A tiny hand-built scene in the SPEC §3 offline format, written independently of the reader.
+"""A tiny hand-built scene in the offline format (docs/data_format.md), written independently of the reader.
 
 Layout (x right, z up; cells 0.25 m; ``#`` a wall, ``I`` an isolated cell no move reaches)::
 

@@ -1,4 +1,4 @@
-"""A failed export never destroys the previous one; parity never passes on NaN (issue 11 items 4, 5)."""
+"""A failed export never destroys the previous one; parity never passes on NaN."""
 
 from __future__ import annotations
 

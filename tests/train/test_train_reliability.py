@@ -1,4 +1,4 @@
-"""Nothing lost, nothing silent (issue 11): checkpoints, resume, first-use generation, the CLI's refusals.
+"""Nothing lost, nothing silent: checkpoints, resume, first-use generation, the CLI's refusals.
 
 The kill-and-resume trial with many random kills is ``test_kill_and_resume_trial`` (slow); the
 default run kills once in the middle of a checkpoint write.

@@ -1,4 +1,4 @@
-"""Visibility (SPEC §2: in view, not occluded, within 1.5 m) and the simulated object detector.
+"""Visibility (docs/task.md, *Success*: in view, not occluded, within 1.5 m) and the simulated object detector.
 
 Both read the renderer's object-instance buffer, so occlusion is exact: an object hidden behind a
 wall or a piece of furniture owns no pixels. ``visible_objects`` counts only pixels whose ray

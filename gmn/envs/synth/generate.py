@@ -1,4 +1,4 @@
-"""``gmn data synth``: write procedural scenes in the offline format (SPEC §3, §4).
+"""``gmn data synth``: write procedural scenes in the offline format (docs/data_format.md, docs/benchmark.md).
 
 Per scene ``<out>/FloorPlanN/``: grid.json, graph.json, visible_object_map_1.5.json,
 resnet18_featuremap.hdf5, detr_features_{N}cls.hdf5, images.hdf5 (optional) and metadata.json,
@@ -61,7 +61,7 @@ def scene_seed(seed: int, name: str) -> int:
 def make_splits(scenes_per_type: int) -> dict[str, list[int]]:
     """Scene numbers k (1-based, before the room-type offset) per split.
 
-    K = 30 gives the field's split (SPEC §2): train 1-20, val odd 21-29, test even 22-30. Below it:
+    K = 30 gives the field's split (docs/task.md): train 1-20, val odd 21-29, test even 22-30. Below it:
     the first round(2K/3) scenes train (at most K-2), the rest alternate val, test, val, ...
     (so K >= 3 has >= 1 scene in each split). K = 2: train [1], val = test = [2]; K = 1: the one
     scene is in all three splits (a smoke-test setting, not a benchmark).

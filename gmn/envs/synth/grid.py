@@ -1,4 +1,4 @@
-"""Reachable grid and the state graph of a scene (SPEC §2, §3).
+"""Reachable grid and the state graph of a scene (docs/task.md, *Actions and states*; docs/data_format.md).
 
 A grid point (multiples of 0.25 m) is reachable when the agent's disk (radius 0.2 m, AI2-THOR's
 capsule) lies inside the room and touches no obstacle footprint; only the largest 4-connected

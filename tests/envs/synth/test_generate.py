@@ -1,4 +1,4 @@
-"""The generator writes the SPEC §3 format exactly, reproducibly, resumably (one tiny scene)."""
+"""The generator writes docs/data_format.md's format exactly, reproducibly, resumably (one tiny scene)."""
 
 from __future__ import annotations
 
