@@ -1,16 +1,105 @@
-"""Every shipped YAML parses and instantiates (LightningCLI, run=False); bad values fail early."""
+"""Every shipped YAML parses and instantiates (LightningCLI, run=False) and builds the model it
+describes (its ``model.config`` switches land on the built modules); bad values fail early."""
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
+import torch
+import yaml
 
+from gmn.models.config import ModelConfig
 from gmn.train.cli import lightning_main
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 BASES = sorted(p for p in CONFIGS.glob("*.yaml"))
 ABLATIONS = sorted((CONFIGS / "ablations").glob("*.yaml"))
+PAPER_BASE = CONFIGS / "ai2thor.yaml"
+
+
+def _model_section(path: Path) -> dict:
+    """The YAML's ``model.config`` mapping, as written (no LightningCLI in between)."""
+    return (yaml.safe_load(path.read_text()).get("model") or {}).get("config") or {}
+
+
+def _check_built(policy, config: ModelConfig) -> None:
+    """``policy`` is the model ``config`` describes: every switch of paper Tables I, IV and V shows
+    in the built modules, the state and one step. Switches read at call time (ordering, top_k) are
+    checked on the node order itself; temporal_order on the config the temporal scan holds."""
+    from gmn.data.priors import corrupt_prior, load_prior
+    from gmn.data.vocabulary import load_vocabulary
+    from gmn.models.gine import DenseGINE
+    from gmn.models.mamba import Mamba
+    from gmn.models.sequence import TransformerLayer
+
+    vocab = load_vocabulary(config.vocabulary)
+    n, c = len(vocab), config
+    assert policy.config == c and policy.num_nodes == n
+    assert sum(p.numel() for p in policy.parameters() if p.requires_grad) > 0
+    assert (policy.lstm.input_size, policy.lstm.hidden_size, policy.lstm.num_layers) == \
+        (c.fusion_channels * 49, c.lstm_hidden, c.lstm_layers)
+    assert policy.actor.out_features == c.num_actions
+    assert policy.fusion.visual.out_channels == c.visual_channels
+    assert policy.fusion.action.out_features == c.action_embedding
+
+    for name in ("spatial", "temporal", "attention"):
+        assert hasattr(policy, name) == c.graph, f"graph={c.graph} but policy.{name} is {'absent' if c.graph else 'built'}"
+    state = policy.initial_state(1)
+    scan_layers = c.temporal_layers if (c.graph and c.temporal_scan and c.memory_mode == "stream") else 0
+    assert tuple(state.memory.shape) == (1, n, c.memory_length if c.graph else 0, c.d_model)
+    assert tuple(state.scan_ssm.shape) == (1, scan_layers, n, c.d_state, c.expand * c.d_model)
+    if c.graph:
+        mixer = Mamba if c.sequence_model == "mamba" else TransformerLayer
+        sp = policy.spatial
+        assert sp.node_proj.out_features == c.d_model and len(sp.layers) == c.spatial_layers
+        for layer in sp.layers:
+            assert isinstance(layer.local, DenseGINE) if c.local_scan else layer.local is None
+            assert isinstance(layer.node_mixer, mixer) if c.global_scan else layer.node_mixer is None
+        assert len(policy.temporal.mixers) == (c.temporal_layers if c.temporal_scan else 0)
+        assert all(isinstance(m, mixer) for m in policy.temporal.mixers)
+        # Edge prior (Table IV group II): learnable or a fixed buffer; initialised from A or random.
+        assert isinstance(sp.edge_affinity_raw, torch.nn.Parameter) == c.edge_prior.endswith("learnable")
+        # Prior noise (Table V): the order prior is the named prior, corrupted with the config's seed.
+        prior = load_prior(c.prior, vocab)
+        if c.prior_noise > 0:
+            prior = corrupt_prior(prior, c.prior_noise, c.prior_noise_seed)
+            assert not torch.equal(sp.order_prior, torch.from_numpy(load_prior(c.prior, vocab)).float())
+        assert torch.equal(sp.order_prior, torch.from_numpy(prior).float())
+        assert torch.equal(sp.edge_affinity_raw.detach(), sp.order_prior) == c.edge_prior.startswith("llm")
+        assert sp.config == c and policy.temporal.config == c  # what they read at call time
+        # Node order of the global scan, every node observed, one row per target (eval mode: RO fixed).
+        sp.eval()
+        targets = torch.arange(n)
+        rank = sp.node_rank(targets, torch.ones(n, n))  # ρ⁻¹ (N targets, N nodes)
+        order = torch.argsort(rank, dim=1)  # ρ: the node at each scan position
+        a = sp.order_prior
+        if c.ordering == "random":
+            assert (rank == rank[:1]).all()  # blind to the target
+        else:
+            assert (order[:, -1] == targets).all()  # the target last
+        if c.ordering == "target":
+            k = n - 1 if c.top_k is None else min(c.top_k, n - 1)
+            head, tail = order[:, : n - 1 - k], order[:, n - 1 - k: -1]
+            h_head, h_tail = a[head, targets[:, None]], a[tail, targets[:, None]]  # A[node, target]
+            assert (head[:, 1:] > head[:, :-1]).all()  # outside the top-k: index order
+            assert (h_tail[:, 1:] >= h_tail[:, :-1]).all()  # the top-k: ascending relevance
+            if head.shape[1]:
+                assert (h_tail.min(1).values >= h_head.max(1).values).all()  # and they are the top k
+        if c.ordering == "degree":
+            degree = (a * (1 - torch.eye(n))).sum(-1)  # weighted degree in the fully observed graph
+            d = degree[order[:, :-1]]
+            assert (d[:, 1:] >= d[:, :-1]).all()
+
+    obs = {"resnet": torch.zeros(1, 512, 7, 7), "det_features": torch.zeros(1, n, 256),
+           "det_boxes": torch.zeros(1, n, 4), "det_scores": torch.zeros(1, n), "target": torch.zeros(1, dtype=torch.long)}
+    obs["det_features"][0, :3] = 1.0  # three observed objects, so the graph has edges
+    with torch.no_grad():
+        logits, value, new_state = policy.step(obs, state)
+    assert tuple(logits.shape) == (1, c.num_actions) and tuple(value.shape) == (1,)
+    assert torch.isfinite(logits).all() and torch.isfinite(value).all()
+    assert [tuple(t.shape) for t in new_state] == [tuple(t.shape) for t in state]
 
 
 def _parse(args, tmp_path):
@@ -23,14 +112,31 @@ def _parse(args, tmp_path):
 def test_base_config_instantiates(path, tmp_path):
     cli = _parse(["--config", str(path)], tmp_path)
     assert cli.model.config.vocabulary in ("ai2thor", "robothor")
+    # The YAML's model.config reaches the model unchanged, and the built policy is that model.
+    assert cli.model.config == ModelConfig.from_dict(_model_section(path))
+    _check_built(cli.model.policy, cli.model.config)
+
+
+@pytest.mark.parametrize("path", ABLATIONS, ids=lambda p: p.name)
+def test_ablation_builds_its_row_on_the_paper_base(path):
+    """Each ablation on the paper's config (``configs/ai2thor.yaml``, full size: a build is a
+    fraction of a second) builds the model of its table row, and every row but the full model
+    (Table IV rows 4 and 10, the paper's defaults) changes that model."""
+    from gmn.models.build import build_policy
+
+    base, delta = _model_section(PAPER_BASE), _model_section(path)
+    assert delta, f"{path.name}: no model.config section"
+    config = ModelConfig.from_dict({**base, **delta})
+    paper = ModelConfig.from_dict(base)
+    changed = {k for k, v in asdict(config).items() if v != getattr(paper, k)}
+    assert changed or path.stem == "table4_4_full", f"{path.name} leaves the paper's model as it is"
+    _check_built(build_policy(config), config)
 
 
 @pytest.mark.parametrize("path", ABLATIONS, ids=lambda p: p.name)
 def test_ablation_composes_with_debug_base(path, tmp_path):
     # Ablations are deltas: they compose with any base (here the tiny debug model, for speed).
     cli = _parse(["--config", str(CONFIGS / "debug.yaml"), "--config", str(path)], tmp_path)
-    import yaml
-
     delta = yaml.safe_load(path.read_text())["model"]["config"]
     for key, value in delta.items():
         assert getattr(cli.model.config, key) == value
