@@ -51,7 +51,22 @@ def test_fit_then_resume_continues_counters(tiny_data, tmp_path):
 
 
 def test_test_writes_results_with_random_baseline(tiny_data, tmp_path):
-    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "fit", "--model.algo.total_env_steps", "32")])
+    # 2 updates of 2 envs × 8 steps; validation after the second (val_check_interval 2).
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "fit", "--model.algo.total_env_steps", "32",
+                                             "--trainer.val_check_interval", "2")], run=False)
+    before = {k: v.clone() for k, v in cli.model.policy.named_parameters()}
+    cli.trainer.fit(cli.model)
+    module, logged = cli.model, cli.trainer.callback_metrics
+    assert (module.env_steps, module.updates) == (32, 2)
+    assert float(logged["env_steps"]) == 32
+    assert torch.isfinite(logged["train/loss"]) and torch.isfinite(logged["train/grad_norm"])
+    # The update reached every part of the model: the encoder, the LSTM and both heads moved.
+    after = dict(module.policy.named_parameters())
+    for name in ("spatial.node_proj.weight", "fusion.pointwise.weight", "lstm.weight_ih_l0", "actor.weight",
+                 "critic.2.weight"):
+        assert not torch.equal(after[name], before[name]), f"{name} did not change in 2 updates"
+    val_sr = float(logged["val/SR"])  # 4 val episodes: SR is a multiple of 25
+    assert val_sr in (0.0, 25.0, 50.0, 75.0, 100.0)
     best = cli.trainer.checkpoint_callback.last_model_path
     out = tmp_path / "test"
     cli2 = lightning_main(["test", *debug_args(tiny_data, out)], run=False)
@@ -64,6 +79,13 @@ def test_test_writes_results_with_random_baseline(tiny_data, tmp_path):
         assert 0.0 <= ov["SR"]["mean"] <= 100.0 and 0.0 <= ov["SPL"]["mean"] <= ov["SR"]["mean"] + 1e-9
         assert len(res[method]["runs"]) == 2
         assert "kitchen" in res[method]["room_type"]
+        # The mean is over the runs, and each run's SR counts whole episodes.
+        runs_sr = [r["overall"]["ALL"]["SR"] for r in res[method]["runs"]]
+        assert abs(ov["SR"]["mean"] - sum(runs_sr) / len(runs_sr)) < 1e-6
+        assert all(abs(sr * ov["n"] / 100.0 - round(sr * ov["n"] / 100.0)) < 1e-6 for sr in runs_sr)
+    # The oracle row checks the metric pipeline end to end: it succeeds optimally on every episode.
+    oracle = res["oracle"]["overall"]["ALL"]
+    assert oracle["n"] == res["episodes"] and oracle["SR"]["mean"] == 100.0 and oracle["SPL"]["mean"] == 100.0
 
 
 def test_missing_data_dir_is_a_clear_error(tmp_path):
