@@ -2,7 +2,8 @@
 
 Parameter names, shapes and initialisation follow ``mamba_ssm.modules.mamba_simple.Mamba``
 (``in_proj, conv1d, x_proj, dt_proj, A_log, D, out_proj``), so state dicts interchange with
-mamba-ssm. Unlike mamba-ssm:
+mamba-ssm (a test checks the outputs against its ``selective_scan_ref`` when it is installed).
+Unlike mamba-ssm:
 
 - ``forward`` runs on any device. When traced for export and for short sequences (the node
   scan, L = N = 22, and the window rescan, L = T) it uses ``linear_scan``, the same recurrence with

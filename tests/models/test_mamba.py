@@ -1,9 +1,11 @@
-"""Mamba: step loop == forward, scan continues from a state, valid-masking == sequence start."""
+"""Mamba: step loop == forward, scan continues from a state, valid-masking == sequence start;
+the same numbers as mamba-ssm's reference selective scan on the same weights (when installed)."""
 
 import math
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from gmn.models.mamba import Mamba
 
@@ -84,6 +86,67 @@ def test_parameterisation_matches_mamba_ssm():
     dt = torch.nn.functional.softplus(m.dt_proj.bias)
     assert dt.min() >= 1e-4 - 1e-7 and dt.max() <= 0.1 + 1e-6
     assert getattr(m.dt_proj.bias, "_no_reinit", False)
+
+
+def _mamba_ssm_reference(m: Mamba, x: torch.Tensor, selective_scan_ref):
+    """``mamba_ssm.modules.mamba_simple.Mamba.forward``'s reference path (no fused kernels) on m's
+    parameters, read by their mamba_ssm names, in mamba_ssm's (B, D, L) layout; the scan itself is
+    mamba_ssm's ``selective_scan_ref``. x (B, L, d_model) -> y (B, L, d_model), last SSM state
+    (B, d_inner, d_state)."""
+    b, length, _ = x.shape
+    xz = m.in_proj(x).transpose(1, 2)  # (B, 2·d_inner, L)
+    u, z = xz.chunk(2, dim=1)  # (B, d_inner, L) each
+    u = F.silu(m.conv1d(u)[..., :length])  # conv1d pads d_conv - 1 on both sides: keep the causal part
+    x_dbl = m.x_proj(u.transpose(1, 2).reshape(b * length, m.d_inner))  # ((B L), dt_rank + 2·d_state)
+    dt, B, C = torch.split(x_dbl, [m.dt_rank, m.d_state, m.d_state], dim=-1)
+    dt = (m.dt_proj.weight @ dt.t()).view(m.d_inner, b, length).permute(1, 0, 2)  # (B, d_inner, L), bias not yet
+    B = B.view(b, length, m.d_state).transpose(1, 2).contiguous()  # (B, d_state, L)
+    C = C.view(b, length, m.d_state).transpose(1, 2).contiguous()  # (B, d_state, L)
+    A = -torch.exp(m.A_log.float())  # (d_inner, d_state)
+    y, last = selective_scan_ref(u, dt, A, B, C, m.D.float(), z=z, delta_bias=m.dt_proj.bias.float(),
+                                 delta_softplus=True, return_last_state=True)  # (B, d_inner, L), (B, d_inner, d_state)
+    return m.out_proj(y.transpose(1, 2)), last
+
+
+@pytest.mark.parametrize("d_model,expand", [(16, 2), (24, 1)])
+def test_mamba_equals_mamba_ssm_reference_scan(d_model, expand):
+    """The numbers behind "state dicts interchange with mamba-ssm": a state dict loads into
+    mamba_ssm's own ``Mamba`` and back (names and shapes), and on the same weights every scan method
+    and the step loop give mamba_ssm's reference outputs and final SSM state. Skipped without
+    mamba-ssm (the optional extra ``mamba``; it builds only with CUDA), as the GINE test is
+    without torch_geometric."""
+    pytest.importorskip("mamba_ssm", reason="mamba-ssm (extra 'mamba') is needed for the reference scan")
+    try:
+        from mamba_ssm.modules.mamba_simple import Mamba as MambaSsm
+        from mamba_ssm.ops.selective_scan_interface import selective_scan_ref
+    except ImportError as e:  # installed, but its compiled extension does not load here
+        pytest.skip(f"mamba_ssm does not import its selective scan: {e}")
+    from gmn.models import selective_scan as fused_scan
+
+    torch.manual_seed(7 * d_model + expand)
+    m = Mamba(d_model, d_state=16, d_conv=4, expand=expand)
+    with torch.no_grad():
+        m.dt_proj.bias.add_(1.0)  # larger steps Δ: decays far from 1, so a wrong recurrence shows
+    theirs = MambaSsm(d_model, d_state=16, d_conv=4, expand=expand)
+    theirs.load_state_dict(m.state_dict())  # strict: the same parameter names and shapes
+    back = Mamba(d_model, d_state=16, d_conv=4, expand=expand)
+    back.load_state_dict(theirs.state_dict())
+    assert all(torch.equal(v, back.state_dict()[k]) for k, v in m.state_dict().items())
+
+    x = torch.randn(3, 29, d_model)
+    methods = ["sequential", "fast"] + (["fused"] if fused_scan.available() else [])
+    with torch.no_grad():
+        y_ref, last_ref = _mamba_ssm_reference(m, x, selective_scan_ref)
+        for method in methods:
+            y, state = m.scan(x, method=method)
+            torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-4, msg=lambda e: f"{method}: {e}")
+            torch.testing.assert_close(state.ssm.transpose(1, 2), last_ref, atol=1e-5, rtol=1e-4)
+        state, ys = m.init_state(3), []
+        for t in range(x.shape[1]):
+            y_t, state = m.step(x[:, t], state)
+            ys.append(y_t)
+        torch.testing.assert_close(torch.stack(ys, 1), y_ref, atol=1e-5, rtol=1e-4)
+        torch.testing.assert_close(state.ssm.transpose(1, 2), last_ref, atol=1e-5, rtol=1e-4)
 
 
 def test_bad_d_conv():
