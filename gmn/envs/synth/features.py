@@ -75,7 +75,8 @@ class Perception(nn.Module):
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
     """``auto``: bf16 autocast where the hardware runs it natively (CPU AMX/AVX512-BF16, CUDA),
-    which is much faster than fp32 for ResNet-18 (docs/benchmark.md, *Precision, measured*); else fp32."""
+    which is much faster than fp32 for ResNet-18 (timings: docs/benchmark.md, *Renderer, detector,
+    features*); else fp32."""
     if precision not in ("auto", "fp32", "bf16"):
         raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {precision!r}")
     if precision == "fp32":
