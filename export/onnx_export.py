@@ -29,7 +29,7 @@ import torch
 from torch import nn
 
 from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, publish, write_sidecar
-from gmn.models.policy import OBS_KEYS
+from gmn.observation import OBS_KEYS
 from gmn.models.state import PolicyState, state_spec
 
 POLICY_FILE = "policy.onnx"

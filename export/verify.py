@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from gmn.models.policy import OBS_KEYS
+from gmn.observation import DET_FEATURE_DIM, OBS_KEYS, RESNET_SHAPE
 from gmn.models.state import PolicyState
 
 
@@ -35,8 +35,8 @@ def synthetic_observations(num_nodes: int, steps: int, batch: int, seed: int = 0
         xy = rng.random((batch, num_nodes, 2)) * 0.5
         wh = rng.random((batch, num_nodes, 2)) * 0.5
         out.append({
-            "resnet": np.maximum(rng.standard_normal((batch, 512, 7, 7)), 0).astype(np.float32),  # (B, 512, 7, 7)
-            "det_features": (rng.standard_normal((batch, num_nodes, 256)) * seen[..., None]).astype(np.float32),
+            "resnet": np.maximum(rng.standard_normal((batch, *RESNET_SHAPE)), 0).astype(np.float32),  # (B, 512, 7, 7)
+            "det_features": (rng.standard_normal((batch, num_nodes, DET_FEATURE_DIM)) * seen[..., None]).astype(np.float32),
             "det_boxes": (np.concatenate([xy, xy + wh], -1) * seen[..., None]).astype(np.float32),  # (B, N, 4)
             "det_scores": (rng.uniform(0.3, 1.0, (batch, num_nodes)) * seen).astype(np.float32),  # (B, N)
             "target": target.copy(),

@@ -22,7 +22,7 @@ from typing import Optional
 
 import numpy as np
 
-OBS_FEATURES = ("resnet", "det_features", "det_boxes", "det_scores")
+from gmn.observation import PERCEPTION_KEYS
 
 
 class SimSource:
@@ -35,7 +35,7 @@ class SimSource:
         return self.obs
 
     def perceive(self, frame: dict) -> dict[str, np.ndarray]:
-        return {k: np.asarray(frame[k], np.float32)[None] for k in OBS_FEATURES}  # (1, ...) each
+        return {k: np.asarray(frame[k], np.float32)[None] for k in PERCEPTION_KEYS}  # (1, ...) each
 
 
 class SimSink:

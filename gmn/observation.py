@@ -21,36 +21,42 @@ from __future__ import annotations
 
 import numpy as np
 
-RESNET_SHAPE = (512, 7, 7)
+RESNET_SHAPE = (512, 7, 7)  # (C, H, W) of the ResNet-18 feature map V
+RESNET_CELLS = RESNET_SHAPE[1] * RESNET_SHAPE[2]  # 49: the 7x7 grid the fusion works on
 DET_FEATURE_DIM = 256
+BOX_DIM = 4  # (x1, y1, x2, y2)
+
+OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
+PERCEPTION_KEYS = OBS_KEYS[:-1]  # what perception computes from a frame; the target comes from the task
 
 ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Done")
 DONE = ACTIONS.index("Done")  # 5
 
 
-def observation_space(num_categories: int):
-    """The gymnasium ``spaces.Dict`` of one observation (shared by every environment adapter)."""
-    from gymnasium import spaces
-
-    n = num_categories
-    return spaces.Dict(
-        {
-            "resnet": spaces.Box(-np.inf, np.inf, RESNET_SHAPE, np.float32),
-            "det_features": spaces.Box(-np.inf, np.inf, (n, DET_FEATURE_DIM), np.float32),
-            "det_boxes": spaces.Box(0.0, 1.0, (n, 4), np.float32),
-            "det_scores": spaces.Box(0.0, 1.0, (n,), np.float32),
-            "target": spaces.Discrete(n),
-        }
-    )
-
-
 def observation_spec(num_categories: int) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
-    """Name -> (shape, dtype) of one unbatched observation."""
+    """Name -> (shape, dtype) of one unbatched observation, in ``OBS_KEYS`` order: the one
+    definition the envs' spaces, the policy's input check and the export read."""
     n = num_categories
     return {
         "resnet": (RESNET_SHAPE, np.dtype(np.float32)),
         "det_features": ((n, DET_FEATURE_DIM), np.dtype(np.float32)),
-        "det_boxes": ((n, 4), np.dtype(np.float32)),
+        "det_boxes": ((n, BOX_DIM), np.dtype(np.float32)),
         "det_scores": ((n,), np.dtype(np.float32)),
         "target": ((), np.dtype(np.int64)),
     }
+
+
+def observation_space(num_categories: int):
+    """The gymnasium ``spaces.Dict`` of one observation (shared by every environment adapter):
+    ``observation_spec`` with boxes and scores bounded to [0, 1] and the target a category index."""
+    from gymnasium import spaces
+
+    bounded = {"det_boxes", "det_scores"}  # normalised coordinates, confidences
+    space = {}
+    for key, (shape, dtype) in observation_spec(num_categories).items():
+        if key == "target":
+            space[key] = spaces.Discrete(num_categories)
+        else:
+            low, high = (0.0, 1.0) if key in bounded else (-np.inf, np.inf)
+            space[key] = spaces.Box(low, high, shape, dtype.type)
+    return spaces.Dict(space)

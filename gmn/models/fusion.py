@@ -23,6 +23,7 @@ from torch import Tensor, nn
 
 from gmn.models.config import ModelConfig
 from gmn.models.sequence import masked_softmax
+from gmn.observation import RESNET_CELLS, RESNET_SHAPE
 
 
 class TargetAttention(nn.Module):
@@ -88,11 +89,11 @@ class Fusion(nn.Module):
     def __init__(self, config: ModelConfig, num_nodes: int) -> None:
         super().__init__()
         self.graph = config.graph
-        self.visual = nn.Conv2d(512, config.visual_channels, kernel_size=1)
+        self.visual = nn.Conv2d(RESNET_SHAPE[0], config.visual_channels, kernel_size=1)
         self.action = nn.Linear(config.num_actions, config.action_embedding)
         in_channels = config.visual_channels + config.action_embedding
         if config.graph:
-            self.node_map = nn.Sequential(nn.Linear(config.d_model, 128), nn.ReLU(), nn.Linear(128, 49))  # H -> G
+            self.node_map = nn.Sequential(nn.Linear(config.d_model, 128), nn.ReLU(), nn.Linear(128, RESNET_CELLS))  # H -> G
             in_channels += num_nodes
         self.pointwise = nn.Conv2d(in_channels, config.fusion_channels, kernel_size=1)
 
@@ -101,8 +102,8 @@ class Fusion(nn.Module):
         b = resnet.shape[0]
         parts = [F.relu(self.visual(resnet))]  # (B, 64, 7, 7)
         if self.graph:
-            parts.append(self.node_map(attended).view(b, -1, 7, 7))  # G: (B, N, 7, 7)
+            parts.append(self.node_map(attended).view(b, -1, *RESNET_SHAPE[1:]))  # G: (B, N, 7, 7)
         a = self.action(prev_action)  # (B, 10)
-        parts.append(a.view(b, -1, 1, 1).expand(-1, -1, 7, 7))  # tiled (B, 10, 7, 7)
+        parts.append(a.view(b, -1, 1, 1).expand(-1, -1, *RESNET_SHAPE[1:]))  # tiled (B, 10, 7, 7)
         z = F.relu(self.pointwise(torch.cat(parts, dim=1)))  # (B, 64, 7, 7)
         return z.flatten(1)  # (B, 3136)

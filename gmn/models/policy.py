@@ -28,19 +28,7 @@ from gmn.models.fusion import Fusion, TargetAttention
 from gmn.models.spatial import SpatialGraph
 from gmn.models.state import PolicyState, field_shapes, reset_rows
 from gmn.models.temporal import TemporalScan, push
-from gmn.observation import DET_FEATURE_DIM, RESNET_SHAPE
-
-OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
-
-
-def _obs_shapes(num_nodes: int) -> dict[str, tuple[int, ...]]:
-    return {
-        "resnet": RESNET_SHAPE,
-        "det_features": (num_nodes, DET_FEATURE_DIM),
-        "det_boxes": (num_nodes, 4),
-        "det_scores": (num_nodes,),
-        "target": (),
-    }
+from gmn.observation import OBS_KEYS, RESNET_CELLS, observation_spec
 
 
 def validate_obs(obs: dict[str, Tensor], num_nodes: int, lead: int = 1) -> None:
@@ -57,7 +45,7 @@ def validate_obs(obs: dict[str, Tensor], num_nodes: int, lead: int = 1) -> None:
         raise ValueError(f"obs: missing keys {missing} (expected {list(OBS_KEYS)})")
     leading = None
     names = "(L, B, " if lead == 2 else "(B, "
-    for key, shape in _obs_shapes(num_nodes).items():
+    for key, (shape, _) in observation_spec(num_nodes).items():
         x = obs[key]
         if not isinstance(x, Tensor):
             raise ValueError(f"obs[{key!r}]: expected a torch.Tensor, got {type(x).__name__}")
@@ -110,7 +98,7 @@ class GraphMambaNavPolicy(nn.Module):
             self.temporal = TemporalScan(config)
             self.attention = TargetAttention(config.d_model, k, config.attention_heads)
         self.fusion = Fusion(config, n)
-        self.lstm = nn.LSTM(config.fusion_channels * 49, config.lstm_hidden, num_layers=config.lstm_layers)
+        self.lstm = nn.LSTM(config.fusion_channels * RESNET_CELLS, config.lstm_hidden, num_layers=config.lstm_layers)
         self.actor = nn.Linear(config.lstm_hidden, config.num_actions)
         self.critic = nn.Sequential(nn.Linear(config.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 1))
 

@@ -31,6 +31,7 @@ from gmn.models.config import ModelConfig
 from gmn.models.gine import DenseGINE
 from gmn.models.ordering import degree_rank, permute_nodes, random_rank, rank_to_order, target_rank
 from gmn.models.sequence import make_sequence_model
+from gmn.observation import BOX_DIM, DET_FEATURE_DIM
 
 EDGE_DIM = 64
 """Width of the edge embedding φ_edge(A[i, j]) (paper silent; decision: 64, the paper's 'object
@@ -38,6 +39,9 @@ feature dimension')."""
 
 RANDOM_SEED = 0
 """Seed of the random edge prior and of the eval-time random node order."""
+
+NODE_OBS_DIM = DET_FEATURE_DIM + BOX_DIM + 1 + 1
+"""What a node observes per step: F (256), B (4), s (1) and the target flag (1) = 262 columns."""
 
 
 def random_affinity(n: int, seed: int = RANDOM_SEED) -> Tensor:
@@ -86,7 +90,7 @@ class SpatialGraph(nn.Module):
         n = prior.shape[0]
         self.config = config
         # concat(E (k), F (256), B (4), s (1), target flag (1))
-        self.node_proj = nn.Linear(embed_dim + 256 + 4 + 1 + 1, config.d_model)  # W_node
+        self.node_proj = nn.Linear(embed_dim + NODE_OBS_DIM, config.d_model)  # W_node
         self.register_buffer("order_prior", prior.clone())
         init = prior.clone() if config.edge_prior.startswith("llm") else random_affinity(n)
         if config.edge_prior.endswith("learnable"):
@@ -118,10 +122,10 @@ class SpatialGraph(nn.Module):
         mask = (features.abs().sum(-1) > 0).to(features.dtype)  # m_i = ||F_t[i]||_1 > 0, (B, N)
         is_target = (torch.arange(n, device=target.device).unsqueeze(0) == target.unsqueeze(1)).to(features.dtype)
         # W_node · concat(E, F, B, s, 1) split by columns: the E part is the same every step (a
-        # constant of the exported graph), so only the 262 observed columns are multiplied per step.
+        # constant of the exported graph), so only the NODE_OBS_DIM observed columns are multiplied per step.
         k = text.shape[-1]
-        w = self.node_proj.weight  # (d, k + 262)
-        z = torch.cat([features, boxes, scores.unsqueeze(-1), is_target.unsqueeze(-1)], dim=-1)  # (B, N, 262)
+        w = self.node_proj.weight  # (d, k + NODE_OBS_DIM)
+        z = torch.cat([features, boxes, scores.unsqueeze(-1), is_target.unsqueeze(-1)], dim=-1)  # (B, N, NODE_OBS_DIM)
         x = F.linear(z, w[:, k:], self.node_proj.bias) + F.linear(text, w[:, :k])  # (B, N, d)
         edge_attr = self.edge_mlp(self.edge_affinity().unsqueeze(-1))  # (N, N, EDGE_DIM)
         rank = self.node_rank(target, mask)  # ρ⁻¹, (B, N)
