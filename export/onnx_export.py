@@ -28,8 +28,8 @@ from typing import Literal, Optional
 import torch
 from torch import nn
 
-from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, publish, write_sidecar
-from gmn.observation import OBS_KEYS
+from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, onnx_io, publish, write_sidecar
+from gmn.observation import OBS_KEYS, observation_spec
 from gmn.models.state import PolicyState, state_spec
 
 POLICY_FILE = "policy.onnx"
@@ -40,6 +40,10 @@ QUANTIZE = {"lstm": ["LSTM"], "all": ["LSTM", "MatMul", "Gemm"]}
 """What ``quantize`` accepts and the ONNX ops it turns int8: ``"lstm"`` — the LSTM only
 (DynamicQuantizeLSTM); ``"all"`` — also every matrix product of the encoder and heads
 (DynamicQuantizeMatMul / MatMulInteger: activations quantized per tensor at run time)."""
+OBSERVATION_SOURCES = {"resnet": "resnet:feature_map", "det_features": "detector:det_features",
+                       "det_boxes": "detector:det_boxes", "det_scores": "detector:det_scores",
+                       "target": "runtime: vocabulary index of --target"}
+"""Where the robot gets each observation input: ``<perception model>:<its output>``, or the runtime."""
 QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 5e-2
 """Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
 per step, for logits and values (measured: see docs/export.md)."""
@@ -108,8 +112,8 @@ def _onnx_export(module: nn.Module, args: tuple, path: Path, input_names: list[s
             os.unlink(tmp)
 
 
-def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], dict]:
-    """Write ``policy.onnx``; returns (path, sidecar state entries, observation mapping)."""
+def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], list[dict]]:
+    """Write ``policy.onnx``; returns (path, sidecar state entries, sidecar observation inputs)."""
     from export.verify import synthetic_observations
 
     spec = state_spec(policy.config, 1, policy.num_nodes)
@@ -126,9 +130,9 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], d
                 "output": None if s.name == "prev_action" else f"state_out.{s.name}",
                 "shape": [BATCH, *s.shape[1:]], "dtype": "float32", "initial": float(s.initial),
                 "update": "one_hot_action" if s.name == "prev_action" else "output"} for s in spec]
-    observation = {"resnet": "resnet:feature_map", "det_features": "detector:det_features",
-                   "det_boxes": "detector:det_boxes", "det_scores": "detector:det_scores",
-                   "target": "runtime: vocabulary index of --target"}
+    kept = {io["name"] for io in onnx_io(path)[0]}  # the exporter drops inputs the graph never reads
+    observation = [{"name": k, "shape": [BATCH, *shape], "dtype": dtype.name, "source": OBSERVATION_SOURCES[k]}
+                   for k, (shape, dtype) in observation_spec(policy.num_nodes).items() if k in kept]
     return path, entries, observation
 
 

@@ -1,10 +1,11 @@
-"""The JSON sidecar ``gmn_model.json`` that travels with the ONNX files (schema version 1).
+"""The JSON sidecar ``gmn_model.json`` that travels with the ONNX files (schema version 2).
 
 It is the contract between ``gmn export`` and the edge runtime (``gmn_edge.model`` reads it
 without torch or gmn): names, shapes and dtypes of every model input and output, the recurrent
 state pairs with their initial values and update rule, the vocabulary, the actions, the image
 preprocessing, the model config and the verification figures. Shapes use the string ``"B"`` for
-the batch dimension (dynamic in every exported model, verified at two sizes).
+the batch dimension (dynamic in every exported model, verified at two sizes). The file name, the
+schema version and the digest are ``gmn_edge.sidecar``'s, shared with the reader.
 
 Top-level keys::
 
@@ -13,7 +14,9 @@ Top-level keys::
     models           {"policy": M, "resnet": M, "detector": M (optional)}
                      M = {file, sha256, bytes, external_data: [], inputs: [IO], outputs: [IO], ...}
                      IO = {name, shape: [int | "B"], dtype: "float32" | "int64" | "uint8"}
-    observation      policy input name -> where it comes from ("resnet:feature_map", ...)
+    observation      [{name, shape, dtype, source}]: the observation inputs the policy graph
+                     reads, in its input order (what the runtime feeds; the no-graph baseline
+                     lists only resnet); source: where it comes from ("resnet:feature_map", ...)
     state            [{name, input, output | null, shape, dtype, initial, update}]
                      update: "output" (feed back ``output``) | "one_hot_action" (the runtime
                      writes the one-hot of the chosen action; ``step`` does not produce it)
@@ -27,27 +30,16 @@ Top-level keys::
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
-SIDECAR_SCHEMA_VERSION = 1
-SIDECAR_NAME = "gmn_model.json"
-FORMAT = "gmn-edge-model"
-BATCH = "B"  # the symbolic batch dimension in sidecar shapes
+from gmn_edge.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, sha256_file  # noqa: F401 - re-exported
+
 REQUIRED_KEYS = ("schema_version", "format", "models", "observation", "state", "vocabulary", "actions",
                  "done_action", "preprocessing", "model_config")
-
-
-def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(chunk), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def onnx_io(path: str | os.PathLike) -> tuple[list[dict], list[dict]]:
@@ -93,7 +85,7 @@ def model_entry(path: str | os.PathLike, **extra: Any) -> dict:
 
 
 def validate_sidecar(sidecar: dict, source: str = "sidecar") -> None:
-    """ValueError naming the key unless ``sidecar`` has the schema-1 structure."""
+    """ValueError naming the key unless ``sidecar`` has the schema-2 structure."""
     if not isinstance(sidecar, dict):
         raise ValueError(f"{source}: expected a JSON object, got {type(sidecar).__name__}")
     missing = [k for k in REQUIRED_KEYS if k not in sidecar]
@@ -105,8 +97,16 @@ def validate_sidecar(sidecar: dict, source: str = "sidecar") -> None:
         raise ValueError(f"{source}: format={sidecar['format']!r}, expected {FORMAT!r}")
     if "policy" not in sidecar["models"]:
         raise ValueError(f"{source}: models has no 'policy' entry")
-    policy_inputs = {io["name"] for io in sidecar["models"]["policy"]["inputs"]}
+    policy_inputs = {io["name"]: io for io in sidecar["models"]["policy"]["inputs"]}
     policy_outputs = {io["name"] for io in sidecar["models"]["policy"]["outputs"]}
+    for o in sidecar["observation"]:
+        io = policy_inputs.get(o["name"])
+        if io is None or (io["shape"], io["dtype"]) != (o["shape"], o["dtype"]):
+            raise ValueError(f"{source}: observation input {o['name']!r} {o['dtype']} {o['shape']} is not a policy input "
+                             f"of that shape and dtype")
+    fed = {o["name"] for o in sidecar["observation"]} | {s["input"] for s in sidecar["state"]}
+    if set(policy_inputs) - fed:
+        raise ValueError(f"{source}: policy inputs {sorted(set(policy_inputs) - fed)} are neither observation nor state")
     for s in sidecar["state"]:
         if s["input"] not in policy_inputs:
             raise ValueError(f"{source}: state {s['name']!r} input {s['input']!r} is not a policy input")

@@ -18,6 +18,7 @@ import torch
 
 from gmn.observation import DET_FEATURE_DIM, OBS_KEYS, RESNET_SHAPE
 from gmn.models.state import PolicyState
+from gmn_edge.model import make_session
 
 
 class ParityError(RuntimeError):
@@ -44,15 +45,6 @@ def synthetic_observations(num_nodes: int, steps: int, batch: int, seed: int = 0
     return out
 
 
-def _session(path: str, threads: int = 1):
-    import onnxruntime as ort
-
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = threads  # onnxruntime ignores OMP_NUM_THREADS
-    options.inter_op_num_threads = 1
-    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-
-
 @torch.no_grad()
 def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes=(1, 2), steps: int | None = None,
                   atol: float = 1e-4, seed: int = 0, exact_actions: bool = True, rtol: float = 0.0) -> dict:
@@ -62,7 +54,7 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
     max |PyTorch| for its logits and for its values."""
     config = policy.config
     steps = steps if steps is not None else config.memory_length + 8
-    session = _session(onnx_path)
+    session = make_session(onnx_path)
     graph_inputs = {i.name for i in session.get_inputs()}  # the no-graph baseline reads only resnet
     num_actions = config.num_actions
     worst_logit, worst_value = 0.0, 0.0
@@ -121,7 +113,7 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
                        atol: float = 1e-3, seed: int = 0) -> dict:
     """A perception model on random uint8 images at each batch size; max |diff| relative to the
     output scale must be within ``atol`` (conv stacks accumulate float error; 1e-3 of the scale)."""
-    session = _session(onnx_path)
+    session = make_session(onnx_path)
     rng = np.random.default_rng(seed)
     worst = 0.0
     for batch in batch_sizes:

@@ -1,19 +1,19 @@
 """Load an exported model folder (``gmn export`` output) and run it with onnxruntime only.
 
-``EdgeModel(model_dir)`` reads ``gmn_model.json`` (sidecar schema 1, written by
-``export/sidecar.py``), checks every file against it — present, SHA-256 equal, no unlisted
+``EdgeModel(model_dir)`` reads ``gmn_model.json`` (sidecar schema 2 or 1, written by
+``export/sidecar.py``; the shared constants are in ``gmn_edge.sidecar``), checks every file against it — present, SHA-256 equal, no unlisted
 external data, and each ONNX session's input/output names, dtypes and shapes equal to the
 sidecar's — and refuses a mismatch with ``ModelMismatch`` naming what differs. Then:
 
 - ``EdgeModel.policy``: ``PolicyRunner`` — the step with the recurrent state as a dict of numpy
-  arrays (initial values, update rules and the prev_action one-hot all from the sidecar);
+  arrays (the observation inputs it feeds, initial values, update rules and the prev_action
+  one-hot all from the sidecar);
 - ``EdgeModel.perceive(rgb)``: ResNet-18 + detector → the policy's observation arrays, after
   ``check_frame`` (grayscale, tiny or far-off aspect-ratio frames are a CameraFault).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from pathlib import Path
@@ -22,10 +22,12 @@ from typing import Callable, Optional
 import numpy as np
 
 from gmn_edge.faults import CameraFault, ModelMismatch
+from gmn_edge.sidecar import READABLE_SCHEMAS, SIDECAR_NAME, observation_inputs, sha256_file
 
-SIDECAR_NAME = "gmn_model.json"
-SUPPORTED_SCHEMA = 1
-OBS_KEYS = ("resnet", "det_features", "det_boxes", "det_scores", "target")
+PERCEPTION_KEYS = ("resnet", "det_features", "det_boxes", "det_scores")
+"""The observation arrays ``perceive`` computes from a frame (the loop adds ``target``)."""
+FED_KEYS = (*PERCEPTION_KEYS, "target")
+"""Every observation input this runtime can feed; a sidecar asking for another is refused."""
 _ORT_DTYPES = {"tensor(float)": "float32", "tensor(int64)": "int64", "tensor(uint8)": "uint8"}
 MIN_SIDE_FRACTION = 0.25
 """A frame's shorter side must be at least this fraction of a model input's (a 1x1 frame carries nothing)."""
@@ -33,14 +35,6 @@ MAX_ASPECT_CHANGE = 2.0
 """Refuse a frame whose aspect ratio differs from a model input's by more than this factor (7x3000)."""
 WARN_ASPECT_CHANGE = 1.1
 """Warn (once) when resizing changes the aspect ratio by more than this factor (4:3 to a square input)."""
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def read_sidecar(model_dir: str | Path) -> dict:
@@ -53,9 +47,10 @@ def read_sidecar(model_dir: str | Path) -> dict:
     except json.JSONDecodeError as e:
         raise ModelMismatch(f"{path}: not valid JSON ({e})") from None
     version = sidecar.get("schema_version") if isinstance(sidecar, dict) else None
-    if version != SUPPORTED_SCHEMA:
-        raise ModelMismatch(f"{path}: schema_version={version!r}; this gmn-edge reads schema {SUPPORTED_SCHEMA}")
-    for key in ("models", "state", "vocabulary", "actions", "done_action", "preprocessing"):
+    if version not in READABLE_SCHEMAS:
+        raise ModelMismatch(f"{path}: schema_version={version!r}; this gmn-edge reads schemas "
+                            f"{', '.join(map(str, READABLE_SCHEMAS))} (re-export the checkpoint with a matching `gmn export`)")
+    for key in ("models", "observation", "state", "vocabulary", "actions", "done_action", "preprocessing"):
         if key not in sidecar:
             raise ModelMismatch(f"{path}: missing key {key!r}")
     if "policy" not in sidecar["models"]:
@@ -63,7 +58,8 @@ def read_sidecar(model_dir: str | Path) -> dict:
     return sidecar
 
 
-def make_session(path: Path, threads: int):
+def make_session(path: str | Path, threads: int = 1):
+    """A CPU onnxruntime session on ``threads`` intra-op threads (the exporter's verification uses it too)."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
@@ -97,7 +93,7 @@ def load_checked_session(model_dir: Path, name: str, entry: dict, threads: int, 
     for extra in entry.get("external_data", []):
         if not (model_dir / extra).is_file():
             raise ModelMismatch(f"{name}: external data file {model_dir / extra} is missing")
-    if check_digest and _sha256(path) != entry["sha256"]:
+    if check_digest and sha256_file(path) != entry["sha256"]:
         raise ModelMismatch(f"{name}: {path} is not the file the sidecar was written for (SHA-256 differs); "
                             "re-run `gmn export` or copy the whole folder again")
     try:
@@ -118,35 +114,37 @@ class PolicyRunner:
         self.num_actions = len(sidecar["actions"])
         self.output_names = [o.name for o in session.get_outputs()]
         inputs = {i["name"]: i for i in sidecar["models"]["policy"]["inputs"]}
-        # The no-graph baseline (model_config.graph = false) reads only the ResNet map: the exporter
-        # drops inputs a graph does not use. Every other policy reads all of OBS_KEYS.
-        needed = OBS_KEYS if sidecar["model_config"].get("graph", True) else ("resnet",)
-        missing = [k for k in needed if k not in inputs]
+        # What to feed is what the sidecar lists (the no-graph baseline lists only resnet).
+        observation = observation_inputs(sidecar)
+        self.obs_keys = [o["name"] for o in observation]
+        self.obs_shapes = {o["name"]: list(o["shape"]) for o in observation}  # each [B, ...]
+        unknown = [k for k in self.obs_keys if k not in FED_KEYS]
+        if unknown:
+            raise ModelMismatch(f"policy: observation inputs {unknown} are not ones this gmn-edge feeds {list(FED_KEYS)}")
+        missing = [k for k in self.obs_keys if k not in inputs]
         if missing:
             raise ModelMismatch(f"policy: observation inputs {missing} missing from the ONNX graph")
-        self.obs_keys = [k for k in OBS_KEYS if k in inputs]
+        for o in observation:
+            io = inputs[o["name"]]
+            if list(io["shape"]) != list(o["shape"]) or io["dtype"] != o["dtype"]:
+                raise ModelMismatch(f"policy: observation input {o['name']!r} is {o['dtype']} {o['shape']} in the sidecar's "
+                                    f"observation list, {io['dtype']} {io['shape']} in the graph")
         for s in self.state_entries:
             if s["input"] not in inputs or list(inputs[s["input"]]["shape"]) != list(s["shape"]):
                 raise ModelMismatch(f"policy: state {s['name']!r} ({s['input']}, {s['shape']}) does not match the graph")
             if s["update"] == "output" and s["output"] not in self.output_names:
                 raise ModelMismatch(f"policy: state {s['name']!r} output {s['output']!r} is not produced by the graph")
-        self.num_nodes = int(inputs["det_features"]["shape"][1]) if "det_features" in inputs else len(sidecar["vocabulary"]["categories"])
+        unfed = sorted(set(inputs) - set(self.obs_keys) - {s["input"] for s in self.state_entries})
+        if unfed:
+            raise ModelMismatch(f"policy: graph inputs {unfed} are neither observation inputs nor state in the sidecar")
+        self.num_nodes = (int(self.obs_shapes["det_features"][1]) if "det_features" in self.obs_shapes
+                          else len(sidecar["vocabulary"]["categories"]))
         if self.num_nodes != len(sidecar["vocabulary"]["categories"]):
             raise ModelMismatch(f"policy: the graph has {self.num_nodes} object nodes, the sidecar's vocabulary "
                                 f"{len(sidecar['vocabulary']['categories'])} categories")
 
     def initial_state(self, batch: int = 1) -> dict[str, np.ndarray]:
         return {s["name"]: np.full([batch, *s["shape"][1:]], s["initial"], np.float32) for s in self.state_entries}
-
-    def reset(self, state: dict[str, np.ndarray], done: np.ndarray) -> dict[str, np.ndarray]:
-        """Rows where ``done`` (B,) is true take the initial value again (the one reset convention)."""
-        rows = np.asarray(done, bool)
-        out = {}
-        for s in self.state_entries:
-            v = state[s["name"]].copy()
-            v[rows] = s["initial"]
-            out[s["name"]] = v
-        return out
 
     def step(self, obs: dict[str, np.ndarray], state: dict[str, np.ndarray]):
         """obs: (B, ...) arrays; returns logits (B, A), value (B,), next state (prev_action unchanged)."""
@@ -249,11 +247,11 @@ class EdgeModel:
             img = rgb if rgb.shape[:2] == (h, w) else cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
             return np.ascontiguousarray(img)[None]  # (1, h, w, 3)
 
-        n = self.policy.num_nodes
         obs = {"resnet": self.resnet.run(None, {"image": resized("resnet")})[0]}  # (1, 512, 7, 7)
         if self.detector is not None:
             f, b, s = self.detector.run(None, {"image": resized("detector")})
-        else:
-            f, b, s = np.zeros((1, n, 256), np.float32), np.zeros((1, n, 4), np.float32), np.zeros((1, n), np.float32)
-        obs.update(det_features=f, det_boxes=b, det_scores=s)
+            obs.update(det_features=f, det_boxes=b, det_scores=s)
+        else:  # no detections: zeros of the shapes the policy reads (the graph's "not detected")
+            obs.update({k: np.zeros([1, *shape[1:]], np.float32) for k, shape in self.policy.obs_shapes.items()
+                        if k in PERCEPTION_KEYS and k != "resnet"})
         return obs

@@ -77,3 +77,44 @@ def test_missing_file_unknown_target_and_missing_detector_are_refused(copy_model
     assert code in (0, 1) and json.loads(out.out.splitlines()[-1])["action"] == "Stop"
     code, out = run(tmp := m.parent / "nothing", frames_dir, capsys)
     assert code == EXIT_REFUSED and "gmn_model.json" in out.err and not tmp.exists()
+
+
+def test_policy_feeds_the_observation_inputs_the_sidecar_lists(copy_model):
+    m = copy_model()
+    sc = json.loads((m / "gmn_model.json").read_text())
+    assert sc["schema_version"] == 2
+    listed = [o["name"] for o in sc["observation"]]
+    assert listed == ["resnet", "det_features", "det_boxes", "det_scores", "target"]
+    assert EdgeModel(m, perception=False).policy.obs_keys == listed
+    edit_sidecar(m, lambda sc: sc["observation"].pop(1))  # det_features no longer listed: nothing would feed it
+    with pytest.raises(ModelMismatch, match=r"\['det_features'\] are neither observation inputs nor state"):
+        EdgeModel(m, perception=False, check_digest=False)
+
+
+def test_an_observation_input_the_runtime_cannot_feed_is_refused(copy_model):
+    m = copy_model()
+    edit_sidecar(m, lambda sc: sc["observation"].append({"name": "depth", "shape": ["B", 1], "dtype": "float32",
+                                                         "source": "depth:map"}))
+    with pytest.raises(ModelMismatch, match=r"\['depth'\] are not ones this gmn-edge feeds"):
+        EdgeModel(m, perception=False)
+
+
+def test_an_observation_input_of_another_shape_than_the_graph_is_refused(copy_model):
+    m = copy_model()
+    edit_sidecar(m, lambda sc: sc["observation"][1]["shape"].__setitem__(1, 21))
+    with pytest.raises(ModelMismatch, match="'det_features' is float32.*21.*in the sidecar's observation list"):
+        EdgeModel(m, perception=False)
+
+
+def test_a_schema_1_sidecar_still_runs(copy_model, frames_dir, capsys):
+    """Exports written before the observation list: its inputs are the policy inputs the old map names."""
+    m = copy_model()
+
+    def to_schema_1(sc):
+        sc["schema_version"] = 1
+        sc["observation"] = {o["name"]: o["source"] for o in sc["observation"]}
+
+    edit_sidecar(m, to_schema_1)
+    assert EdgeModel(m, perception=False).policy.obs_keys == ["resnet", "det_features", "det_boxes", "det_scores", "target"]
+    code, out = run(m, frames_dir, capsys, "--max-steps", "2")
+    assert code in (0, 1) and "refused" not in out.err

@@ -76,6 +76,13 @@ def test_state_inputs_and_outputs_come_from_state_spec(tmp_path, checkpoints):
     inputs = {io["name"]: io for io in sidecar["models"]["policy"]["inputs"]}
     outputs = {io["name"] for io in sidecar["models"]["policy"]["outputs"]}
     assert list(inputs)[:5] == list(OBS_KEYS) and inputs["target"]["dtype"] == "int64"
+    # the sidecar's observation list: gmn.observation's spec, batched, equal to the graph's inputs
+    from gmn.observation import observation_spec
+
+    obs_spec = observation_spec(policy.num_nodes)
+    assert [(o["name"], o["shape"], o["dtype"]) for o in sidecar["observation"]] == [
+        (k, ["B", *shape], dtype.name) for k, (shape, dtype) in obs_spec.items()]
+    assert all({k: o[k] for k in ("name", "shape", "dtype")} == inputs[o["name"]] for o in sidecar["observation"])
     assert "state_in.prev_action" in inputs and "state_out.prev_action" not in outputs  # runtime writes it
     assert outputs == {"logits", "value"} | {f"state_out.{f.name}" for f in spec if f.name != "prev_action"}
 
@@ -147,6 +154,8 @@ def test_no_graph_baseline_exports_and_runs_in_the_edge_runtime(tmp_path):
     sidecar = export(str(ckpt), str(tmp_path / "out"), resnet=False)
     assert sidecar["verification"]["policy"]["max_abs_logit_diff"] <= 1e-4
     assert [i["name"] for i in sidecar["models"]["policy"]["inputs"]][0] == "resnet"
+    assert sidecar["observation"] == [{"name": "resnet", "shape": ["B", 512, 7, 7], "dtype": "float32",
+                                       "source": "resnet:feature_map"}]  # what the runtime feeds
     assert {s["name"] for s in sidecar["state"]} == {"lstm_h", "lstm_c", "prev_action"}
     runner = EdgeModel(str(tmp_path / "out"), perception=False).policy
     obs = synthetic_observations(22, 1, 1)[0]  # the runtime still hands every observation key

@@ -1,0 +1,40 @@
+"""The sidecar constants both sides share: ``gmn export`` writes ``gmn_model.json`` with them
+(``export/sidecar.py``), the runtime reads it with them (``gmn_edge.model``). Defined here, in
+the runtime, because the exporter may import ``gmn_edge`` but the runtime never imports gmn or
+torch. The keys themselves are described in ``export/sidecar.py`` and docs/export.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+
+SIDECAR_NAME = "gmn_model.json"
+SIDECAR_SCHEMA_VERSION = 2
+"""Schema 2 lists the policy's observation inputs in ``observation``; schema 1 had a dict there
+(input name -> source) and left their shapes to ``models.policy.inputs``."""
+READABLE_SCHEMAS = (1, SIDECAR_SCHEMA_VERSION)
+FORMAT = "gmn-edge-model"
+BATCH = "B"  # the symbolic batch dimension in sidecar shapes
+
+
+def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
+    """Hex SHA-256 of a file, read in ``chunk``-byte blocks (the ONNX files are tens of MB)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(chunk), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def observation_inputs(sidecar: dict) -> list[dict]:
+    """The policy's observation inputs ``[{name, shape, dtype, source}]``, in the graph's order.
+
+    Schema 2 lists them. A schema-1 sidecar maps every observation name to its source; the graph
+    may have dropped some (the no-graph baseline reads only ``resnet``), so its inputs are the
+    policy inputs named in that map, with the shapes and dtypes the sidecar recorded for them."""
+    observation = sidecar["observation"]
+    if sidecar.get("schema_version") == 1 and isinstance(observation, dict):
+        return [{**io, "source": observation[io["name"]]} for io in sidecar["models"]["policy"]["inputs"]
+                if io["name"] in observation]
+    return list(observation)
