@@ -23,13 +23,13 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal, NamedTuple, Optional
 
 import torch
 from torch import nn
 
 from export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, onnx_io, publish, write_sidecar
-from gmn.observation import OBS_KEYS, observation_spec
+from gmn.observation import ACTIONS, DONE, OBS_KEYS, observation_spec
 from gmn.models.state import PolicyState, state_spec
 
 POLICY_FILE = "policy.onnx"
@@ -215,19 +215,13 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
-    if not Path(ckpt).is_file():
-        raise ValueError(f"ckpt={ckpt!r}: no such file")
-    if quantize is not None and quantize not in QUANTIZE:
-        raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
+    _check_arguments(ckpt, quantize)
     final_dir = Path(os.path.realpath(out))  # a symlinked folder: its target is replaced
     check_out_folder(final_dir)
     final_dir.parent.mkdir(parents=True, exist_ok=True)
     # Everything is built and verified in a temporary sibling folder and swapped in only when whole:
     # a failed export (bad checkpoint, parity, a crash) leaves the previous export as it was.
-    out_dir = Path(tempfile.mkdtemp(dir=final_dir.parent, prefix=f".{final_dir.name}.export-"))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(out_dir, 0o777 & ~umask)  # mkdtemp makes it 0700; the folder is copied to a robot and shared
+    out_dir = _staging_folder(final_dir)
     try:
         sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
                                resnet_weights, resnet_seed, verify, verify_steps, quantize)
@@ -237,6 +231,23 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     sizes = ", ".join(f"{e['file']} {e['bytes'] / 1e6:.1f} MB" for e in sidecar["models"].values())
     print(f"gmn export: wrote {final_dir} ({sizes})")
     return sidecar
+
+
+def _check_arguments(ckpt: str, quantize: Optional[str]) -> None:
+    """ValueError for a missing checkpoint or an unknown quantize mode, before any work."""
+    if not Path(ckpt).is_file():
+        raise ValueError(f"ckpt={ckpt!r}: no such file")
+    if quantize is not None and quantize not in QUANTIZE:
+        raise ValueError(f"quantize={quantize!r}: expected None or one of {list(QUANTIZE)}")
+
+
+def _staging_folder(final_dir: Path) -> Path:
+    """A new temporary sibling of ``final_dir``, with the permissions of a normal folder."""
+    out_dir = Path(tempfile.mkdtemp(dir=final_dir.parent, prefix=f".{final_dir.name}.export-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(out_dir, 0o777 & ~umask)  # mkdtemp makes it 0700; the folder is copied to a robot and shared
+    return out_dir
 
 
 EXPORT_FILES = (POLICY_FILE, RESNET_FILE, DETECTOR_FILE, SIDECAR_NAME)
@@ -291,8 +302,31 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
                  resnet_seed, verify, verify_steps, quantize) -> dict:
+    """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
-    from gmn.observation import ACTIONS, DONE
+
+    policy, meta = _load_finite_policy(ckpt)
+    vocab = load_vocabulary(policy.config.vocabulary)
+    t0 = time.perf_counter()
+    written: dict[str, _Written] = {}
+    written["policy"], state_entries, observation = _export_policy_step(policy, out_dir, quantize, verify, verify_steps)
+    if resnet:
+        written["resnet"] = _export_resnet_step(out_dir, resnet_weights, resnet_seed, verify)
+    if detector is not None:
+        written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
+                                                    score_threshold, verify)
+    models = {name: w.entry for name, w in written.items()}
+    _check_single_files(models)
+    sidecar = _sidecar(policy, meta, ckpt, vocab, models, observation, state_entries,
+                       preprocessing={n: w.preprocessing for n, w in written.items() if w.preprocessing is not None},
+                       verification={n: w.verification for n, w in written.items() if w.verification is not None},
+                       export_seconds=round(time.perf_counter() - t0, 2))
+    write_sidecar(out_dir, sidecar)
+    return sidecar
+
+
+def _load_finite_policy(ckpt: str):
+    """(policy, checkpoint metadata); ValueError naming the tensors if any weight is NaN or inf."""
     from gmn.train.module import load_policy_from_checkpoint
 
     policy, meta = load_policy_from_checkpoint(ckpt)
@@ -300,46 +334,77 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
     if bad:
         raise ValueError(f"ckpt={ckpt!r}: {len(bad)} parameter tensors hold NaN or inf ({', '.join(bad[:4])}"
                          f"{' ...' if len(bad) > 4 else ''}): the run diverged; export an earlier checkpoint")
-    vocab = load_vocabulary(policy.config.vocabulary)
-    t0 = time.perf_counter()
+    return policy, meta
+
+
+class _Written(NamedTuple):
+    """One exported model: its sidecar entry, its image preprocessing and its parity figures (None:
+    not an image model / not verified)."""
+
+    entry: dict
+    preprocessing: Optional[dict]
+    verification: Optional[dict]
+
+
+def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str], verify: bool,
+                        verify_steps: Optional[int]) -> tuple[_Written, list[dict], list[dict]]:
+    """policy.onnx (int8 if ``quantize``), verified if ``verify``; also returns the sidecar's state
+    entries and observation inputs."""
     path, state_entries, observation = export_policy(policy, out_dir)
     quantization = quantize_policy(path, quantize) if quantize is not None else None
-    models = {"policy": model_entry(path, quantization=quantization)}
-    verification = {}
+    entry = model_entry(path, quantization=quantization)
+    v = None
     if verify:
         from export.verify import verify_policy
 
         v = verify_policy(policy, str(path), state_entries, steps=verify_steps,
                           atol=QUANTIZED_ATOL if quantize else 1e-4, rtol=QUANTIZED_RTOL if quantize else 0.0,
                           exact_actions=quantize is None)
-        verification["policy"] = v
         print(f"gmn export: policy {f'(int8 {quantize}) ' if quantize else ''}parity OK at batch {v['batch_sizes']} over "
               f"{v['steps']} steps with resets (max |logit diff| {v['max_abs_logit_diff']:.2e}, greedy actions "
               f"agree {v['actions_agree']}/{v['actions_total']})")
-    preprocessing = {}
-    if resnet:
-        from export.perception import RESNET_INPUT
+    return _Written(entry, None, v), state_entries, observation
 
-        path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
-        models["resnet"] = model_entry(path, weights=module.weights_tag)
-        preprocessing["resnet"] = _image_preprocessing(RESNET_INPUT)
-        if verify:
-            from export.verify import verify_image_model
 
-            verification["resnet"] = verify_image_model(module, str(path), RESNET_INPUT)
-    if detector is not None:
-        size = (int(detector_size[0]), int(detector_size[1]))
-        path, module, mapping = export_detector(out_dir, detector, vocab.categories, label_map, size, score_threshold)
-        models["detector"] = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
-        preprocessing["detector"] = _image_preprocessing(size)
-        if verify:
-            from export.verify import verify_image_model
+def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_seed: int, verify: bool) -> _Written:
+    """resnet18.onnx, verified if ``verify``."""
+    from export.perception import RESNET_INPUT
 
-            verification["detector"] = verify_image_model(module, str(path), size)
+    path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
+    entry = model_entry(path, weights=module.weights_tag)
+    v = None
+    if verify:
+        from export.verify import verify_image_model
+
+        v = verify_image_model(module, str(path), RESNET_INPUT)
+    return _Written(entry, _image_preprocessing(RESNET_INPUT), v)
+
+
+def _export_detector_step(out_dir: Path, detector: str, categories, label_map: str, detector_size,
+                          score_threshold: float, verify: bool) -> _Written:
+    """detector.onnx (its entry records the resolved label map), verified if ``verify``."""
+    size = (int(detector_size[0]), int(detector_size[1]))
+    path, module, mapping = export_detector(out_dir, detector, categories, label_map, size, score_threshold)
+    entry = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
+    v = None
+    if verify:
+        from export.verify import verify_image_model
+
+        v = verify_image_model(module, str(path), size)
+    return _Written(entry, _image_preprocessing(size), v)
+
+
+def _check_single_files(models: dict) -> None:
+    """RuntimeError unless every model keeps its weights inside its own file (the robot copies the listed files)."""
     for name, entry in models.items():
         if entry["external_data"]:
             raise RuntimeError(f"{name}: {entry['file']} keeps weights in {entry['external_data']}: expected a single file")
-    sidecar = {
+
+
+def _sidecar(policy: nn.Module, meta: dict, ckpt: str, vocab, models: dict, observation: list[dict],
+             state_entries: list[dict], preprocessing: dict, verification: dict, export_seconds: float) -> dict:
+    """The sidecar dict (layout: ``export/sidecar.py``)."""
+    return {
         "schema_version": SIDECAR_SCHEMA_VERSION,
         "format": FORMAT,
         "models": models,
@@ -354,7 +419,5 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
         "checkpoint": {"path": str(ckpt), "schema_version": meta.get("schema_version"),
                        "env_steps": meta.get("env_steps")},
         "verification": verification,
-        "export_seconds": round(time.perf_counter() - t0, 2),
+        "export_seconds": export_seconds,
     }
-    write_sidecar(out_dir, sidecar)
-    return sidecar
