@@ -1,4 +1,5 @@
 """Procedural room layouts: walls, furniture per room type, vocabulary objects by functional zone.
+What each piece looks like is ``pieces.py``; this module decides where the pieces go.
 
 Co-occurrence of categories is never read from the affinity prior: it *emerges* from these rules
 (a Pot sits on a StoveBurner, the RemoteControl lies near the sofa that faces the Television, the
@@ -12,12 +13,13 @@ Units are metres; the world frame is AI2-THOR's (see ``geometry.py``). The room 
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from gmn.envs.synth.geometry import Part, box, cylinder, floor_tiles
+from gmn.envs.synth.geometry import Part, box, floor_tiles
+from gmn.envs.synth.pieces import (OBJECT_SIZE, Furniture, PlacedObject, Rect, Surface, build_furniture, build_object,
+                                   footprint, local_point, pick)
 
 GRID = 0.25
 WALL_HEIGHT = 2.6
@@ -30,68 +32,9 @@ DEFAULT_ROOM_SIZE = {  # (min, max) side in metres per room type
     "bathroom": (2.5, 3.5),
 }
 
-Rect = tuple[float, float, float, float]  # (xmin, zmin, xmax, zmax)
-
 
 def _overlap(a: Rect, b: Rect, margin: float = 0.0) -> bool:
     return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
-
-
-def _footprint(cx: float, cz: float, w: float, d: float, yaw: float) -> Rect:
-    """Axis-aligned footprint of a w (across) x d (deep) piece facing ``yaw`` (a multiple of 90)."""
-    ex, ez = (w, d) if round(yaw) % 180 == 0 else (d, w)
-    return (cx - ex / 2, cz - ez / 2, cx + ex / 2, cz + ez / 2)
-
-
-@dataclass
-class Surface:
-    """A horizontal support where objects can be placed: ``zone`` names its function."""
-
-    zone: str
-    rect: Rect
-    height: float
-    yaw: float  # the direction objects on it face (front of the furniture)
-    used: list[Rect] = field(default_factory=list)
-
-
-@dataclass
-class Furniture:
-    type: str
-    center: tuple[float, float]  # (x, z)
-    size: tuple[float, float, float]  # (across, height, deep)
-    yaw: float
-    parts: list[Part]
-    surfaces: list[Surface]
-
-    @property
-    def footprint(self) -> Rect:
-        return _footprint(self.center[0], self.center[1], self.size[0], self.size[2], self.yaw)
-
-
-@dataclass
-class SceneObject:
-    """One instance of a vocabulary category; ``position`` is the centre of its bounding box."""
-
-    object_type: str
-    position: tuple[float, float, float]
-    size: tuple[float, float, float]  # world axis-aligned bounding-box extent
-    parts: list[Part]
-    zone: str
-    blocks: bool = False  # stands on the floor and blocks movement (Fridge, Chair, ...)
-
-    @property
-    def object_id(self) -> str:
-        """AI2-THOR-style id, e.g. ``"Bowl|+01.25|+00.90|-00.50"``."""
-        return "|".join([self.object_type] + [f"{v:+06.2f}" for v in self.position])
-
-    @property
-    def footprint(self) -> Rect:
-        x, _, z = self.position
-        return (x - self.size[0] / 2, z - self.size[2] / 2, x + self.size[0] / 2, z + self.size[2] / 2)
-
-    def bbox_min_max(self) -> tuple[np.ndarray, np.ndarray]:
-        c, h = np.asarray(self.position), np.asarray(self.size) / 2
-        return c - h, c + h
 
 
 @dataclass
@@ -103,7 +46,7 @@ class Scene:
     notch: Rect | None
     structure: list[Part]  # floor, ceiling, walls
     furniture: list[Furniture]
-    objects: list[SceneObject]
+    objects: list[PlacedObject]
 
     def obstacles(self) -> list[Rect]:
         rects = [f.footprint for f in self.furniture] + [o.footprint for o in self.objects if o.blocks]
@@ -122,224 +65,12 @@ class Scene:
 
 
 # ----------------------------------------------------------------------------------- palettes
-WOOD = [(0.55, 0.38, 0.22), (0.42, 0.28, 0.16), (0.68, 0.52, 0.34), (0.35, 0.24, 0.16)]
-FABRIC = [(0.35, 0.42, 0.55), (0.55, 0.35, 0.30), (0.40, 0.50, 0.38), (0.55, 0.52, 0.48)]
 WALLS = {"kitchen": (0.90, 0.86, 0.74), "living_room": (0.82, 0.80, 0.86),
          "bedroom": (0.78, 0.84, 0.80), "bathroom": (0.78, 0.86, 0.90)}
 FLOORS = {"kitchen": [(0.80, 0.80, 0.78), (0.62, 0.62, 0.60)],
           "living_room": [(0.60, 0.44, 0.30), (0.56, 0.40, 0.27)],
           "bedroom": [(0.66, 0.52, 0.38), (0.62, 0.48, 0.35)],
           "bathroom": [(0.92, 0.92, 0.94), (0.55, 0.62, 0.70)]}
-WHITE, BLACK, STEEL, DARK = (0.93, 0.93, 0.92), (0.08, 0.08, 0.09), (0.70, 0.72, 0.75), (0.22, 0.22, 0.24)
-
-
-def _pick(rng: np.random.Generator, seq):
-    return seq[int(rng.integers(len(seq)))]
-
-
-def _local(cx, cy, cz, yaw, across, up, deep):
-    """World point at (across, up, deep) in a piece's frame centred at (cx, cy, cz) facing yaw."""
-    t = math.radians(yaw)
-    return (cx + across * math.cos(t) + deep * math.sin(t), cy + up, cz - across * math.sin(t) + deep * math.cos(t))
-
-
-# ----------------------------------------------------------------------------------- furniture
-def _top_surface(zone, cx, cz, w, d, yaw, h, inset=0.05) -> Surface:
-    x0, z0, x1, z1 = _footprint(cx, cz, max(w - 2 * inset, 0.05), max(d - 2 * inset, 0.05), yaw)
-    return Surface(zone, (x0, z0, x1, z1), h, yaw)
-
-
-def build_furniture(kind: str, cx: float, cz: float, w: float, d: float, yaw: float,
-                    rng: np.random.Generator) -> Furniture:
-    """Parts and surfaces of one piece of (non-vocabulary) furniture."""
-    wood, fabric = _pick(rng, WOOD), _pick(rng, FABRIC)
-    P = lambda a, u, dd: _local(cx, 0.0, cz, yaw, a, u, dd)  # noqa: E731
-    parts: list[Part] = []
-    surfaces: list[Surface] = []
-    if kind in ("counter", "vanity"):
-        h = 0.9 if kind == "counter" else 0.85
-        top = (0.80, 0.78, 0.74) if kind == "counter" else WHITE
-        parts += [box(P(0, (h - 0.04) / 2, 0), (w, h - 0.04, d), wood, yaw),
-                  box(P(0, h - 0.02, 0.01), (w + 0.02, 0.04, d + 0.02), top, yaw)]
-        # Cabinet doors: thin darker panels on the front make the counter read as a kitchen unit.
-        ndoor = max(1, int(w / 0.5))
-        for i in range(ndoor):
-            a = -w / 2 + (i + 0.5) * w / ndoor
-            parts.append(box(P(a, 0.45 * h, d / 2 + 0.005), (w / ndoor - 0.06, 0.7 * h, 0.01),
-                             tuple(c * 0.8 for c in wood), yaw))
-        surfaces.append(_top_surface(kind, cx, cz, w, d, yaw, h))
-    elif kind == "stove":
-        h = 0.9
-        parts += [box(P(0, (h - 0.04) / 2, 0), (w, h - 0.04, d), (0.85, 0.85, 0.86), yaw),
-                  box(P(0, h - 0.02, 0), (w, 0.04, d), DARK, yaw),
-                  box(P(0, 0.42, d / 2 + 0.005), (w - 0.1, 0.4, 0.01), BLACK, yaw)]  # oven door
-        surfaces.append(_top_surface("stove", cx, cz, w, d, yaw, h))
-    elif kind in ("table", "desk", "coffee_table", "side_table", "nightstand"):
-        h = {"table": 0.75, "desk": 0.75, "coffee_table": 0.42, "side_table": 0.55, "nightstand": 0.55}[kind]
-        parts.append(box(P(0, h - 0.025, 0), (w, 0.05, d), wood, yaw))
-        if kind in ("nightstand", "side_table"):
-            parts.append(box(P(0, (h - 0.05) / 2, 0), (w - 0.04, h - 0.05, d - 0.04), tuple(c * 0.85 for c in wood), yaw))
-        else:
-            for sa in (-1, 1):
-                for sd in (-1, 1):
-                    parts.append(box(P(sa * (w / 2 - 0.05), (h - 0.05) / 2, sd * (d / 2 - 0.05)),
-                                     (0.05, h - 0.05, 0.05), tuple(c * 0.8 for c in wood), yaw))
-        surfaces.append(_top_surface(kind, cx, cz, w, d, yaw, h))
-    elif kind in ("tv_stand", "dresser"):
-        h = 0.5 if kind == "tv_stand" else 0.8
-        parts += [box(P(0, h / 2, 0), (w, h, d), wood, yaw)]
-        for i in range(2):
-            a = -w / 4 + i * w / 2
-            parts.append(box(P(a, h / 2, d / 2 + 0.005), (w / 2 - 0.06, h - 0.1, 0.01), tuple(c * 0.75 for c in wood), yaw))
-        surfaces.append(_top_surface(kind, cx, cz, w, d, yaw, h))
-    elif kind == "shelf":
-        h = 1.5
-        parts += [box(P(0, h / 2, -d / 2 + 0.01), (w, h, 0.02), tuple(c * 0.8 for c in wood), yaw),
-                  box(P(-w / 2 + 0.015, h / 2, 0), (0.03, h, d), wood, yaw),
-                  box(P(w / 2 - 0.015, h / 2, 0), (0.03, h, d), wood, yaw)]
-        for y in (0.02, 0.5, 1.0, 1.48):
-            parts.append(box(P(0, y, 0), (w - 0.06, 0.03, d - 0.02), wood, yaw))
-            if y < 1.4:
-                surfaces.append(_top_surface("shelf", cx, cz, w - 0.06, d, yaw, y + 0.015, inset=0.03))
-    elif kind == "sofa":
-        parts += [box(P(0, 0.2, 0), (w, 0.4, d), fabric, yaw),
-                  box(P(0, 0.45, 0.05), (w - 0.3, 0.1, d - 0.2), tuple(min(1, c * 1.15) for c in fabric), yaw),
-                  box(P(0, 0.6, -d / 2 + 0.1), (w, 0.6, 0.2), fabric, yaw),
-                  box(P(-w / 2 + 0.075, 0.55, 0.0), (0.15, 0.3, d), fabric, yaw),
-                  box(P(w / 2 - 0.075, 0.55, 0.0), (0.15, 0.3, d), fabric, yaw)]
-        surfaces.append(_top_surface("sofa", *_local(cx, 0, cz, yaw, 0, 0, 0.08)[::2], w - 0.35, d - 0.3, yaw, 0.5))
-    elif kind == "bed":
-        blanket = _pick(rng, FABRIC)
-        parts += [box(P(0, 0.15, 0), (w, 0.3, d), wood, yaw),
-                  box(P(0, 0.4, 0), (w - 0.06, 0.2, d - 0.06), WHITE, yaw),
-                  box(P(0, 0.52, 0.2), (w - 0.02, 0.05, d - 0.5), blanket, yaw),
-                  box(P(0, 0.55, -d / 2 + 0.04), (w, 1.1, 0.08), wood, yaw)]  # headboard at the wall
-        for sa in (-1, 1):
-            parts.append(box(P(sa * w / 4, 0.56, -d / 2 + 0.28), (w / 2 - 0.12, 0.12, 0.3), (0.95, 0.95, 0.97), yaw))
-        surfaces.append(_top_surface("bed", *_local(cx, 0, cz, yaw, 0, 0, 0.2)[::2], w - 0.2, d - 0.7, yaw, 0.545))
-    elif kind == "toilet":
-        parts += [cylinder(P(0, 0, 0.05), 0.16, 0.4, WHITE, top_radius=0.19),
-                  box(P(0, 0.6, -d / 2 + 0.1), (0.42, 0.4, 0.18), WHITE, yaw),
-                  box(P(0, 0.41, 0.06), (0.38, 0.03, 0.42), (0.85, 0.85, 0.86), yaw)]
-    elif kind == "bathtub":
-        h = 0.55
-        parts += [box(P(0, h / 2, 0), (w, h, d), WHITE, yaw),
-                  box(P(0, h + 0.001, 0), (w - 0.16, 0.002, d - 0.16), (0.62, 0.72, 0.80), yaw)]
-    else:
-        raise ValueError(f"unknown furniture kind {kind!r}")
-    return Furniture(kind, (cx, cz), (w, parts_height(parts), d), yaw, parts, surfaces)
-
-
-def parts_height(parts: list[Part]) -> float:
-    return float(max(np.concatenate(p.faces)[:, 1].max() for p in parts))
-
-
-# ----------------------------------------------------------------------------------- objects
-# Nominal (across, height, deep) of each category; the footprint for placement is the square of
-# the larger horizontal side (so any yaw fits).
-OBJECT_SIZE = {
-    "AlarmClock": (0.14, 0.1, 0.08), "Book": (0.17, 0.04, 0.24), "Bowl": (0.18, 0.08, 0.18),
-    "CellPhone": (0.08, 0.015, 0.15), "Chair": (0.45, 0.95, 0.45), "CoffeeMachine": (0.25, 0.38, 0.3),
-    "DeskLamp": (0.22, 0.45, 0.22), "FloorLamp": (0.4, 1.6, 0.4), "Fridge": (0.72, 1.8, 0.7),
-    "GarbageCan": (0.32, 0.45, 0.32), "Kettle": (0.2, 0.25, 0.2), "Laptop": (0.34, 0.24, 0.24),
-    "LightSwitch": (0.08, 0.12, 0.02), "Microwave": (0.5, 0.3, 0.36), "Pan": (0.26, 0.06, 0.26),
-    "Plate": (0.24, 0.02, 0.24), "Pot": (0.26, 0.18, 0.26), "RemoteControl": (0.05, 0.025, 0.18),
-    "Sink": (0.5, 0.1, 0.38), "StoveBurner": (0.2, 0.02, 0.2), "Television": (1.0, 0.62, 0.08),
-    "Toaster": (0.28, 0.2, 0.18),
-}
-
-
-def build_object(kind: str, x: float, y: float, z: float, yaw: float, rng: np.random.Generator,
-                 zone: str) -> SceneObject:
-    """Parts of one vocabulary object standing on (x, y, z) and facing ``yaw``."""
-    w, h, d = OBJECT_SIZE[kind]
-    P = lambda a, u, dd: _local(x, y, z, yaw, a, u, dd)  # noqa: E731
-    parts: list[Part]
-    blocks = False
-    if kind == "AlarmClock":
-        parts = [box(P(0, h / 2, 0), (w, h, d), _pick(rng, [(0.8, 0.15, 0.12), (0.15, 0.3, 0.7), WHITE]), yaw),
-                 box(P(0, h / 2, d / 2 + 0.003), (w * 0.7, h * 0.6, 0.006), (0.1, 0.9, 0.3), yaw)]
-    elif kind == "Book":
-        parts = [box(P(0, h / 2, 0), (w, h, d), _pick(rng, [(0.7, 0.1, 0.1), (0.1, 0.25, 0.6), (0.1, 0.5, 0.2), (0.85, 0.6, 0.1)]), yaw),
-                 box(P(0.004, h / 2, 0), (w - 0.004, h - 0.012, d - 0.01), (0.95, 0.93, 0.85), yaw)]
-    elif kind == "Bowl":
-        parts = [cylinder((x, y, z), 0.05, h, _pick(rng, [(0.25, 0.45, 0.8), (0.9, 0.9, 0.85), (0.8, 0.35, 0.2)]), top_radius=w / 2)]
-    elif kind == "CellPhone":
-        parts = [box(P(0, h / 2, 0), (w, h, d), BLACK, yaw), box(P(0, h + 0.001, 0), (w - 0.01, 0.002, d - 0.02), (0.2, 0.35, 0.7), yaw)]
-    elif kind == "Chair":
-        wood = _pick(rng, WOOD)
-        parts = [box(P(0, 0.45, 0), (w - 0.03, 0.05, d - 0.03), wood, yaw),
-                 box(P(0, 0.72, -d / 2 + 0.04), (w - 0.03, 0.5, 0.05), wood, yaw)]
-        for sa in (-1, 1):
-            for sd in (-1, 1):
-                parts.append(box(P(sa * (w / 2 - 0.05), 0.21, sd * (d / 2 - 0.05)), (0.04, 0.42, 0.04), tuple(c * 0.8 for c in wood), yaw))
-        blocks = True
-    elif kind == "CoffeeMachine":
-        parts = [box(P(0, 0.02, 0), (w, 0.04, d), BLACK, yaw), box(P(0, h / 2, -d / 4), (w, h, d / 2), BLACK, yaw),
-                 box(P(0, h - 0.04, d / 4), (w, 0.08, d / 2), DARK, yaw), cylinder(P(0, 0.04, d / 4), 0.045, 0.1, STEEL)]
-    elif kind == "DeskLamp":
-        parts = [cylinder((x, y, z), 0.08, 0.03, DARK), cylinder((x, y + 0.03, z), 0.012, 0.28, STEEL, segments=6),
-                 cylinder((x, y + 0.28, z), 0.11, 0.16, (0.95, 0.88, 0.6), top_radius=0.06)]
-    elif kind == "FloorLamp":
-        parts = [cylinder((x, y, z), 0.16, 0.04, DARK), cylinder((x, y + 0.04, z), 0.02, 1.3, STEEL, segments=6),
-                 cylinder((x, y + 1.3, z), 0.2, 0.3, (0.96, 0.9, 0.7), top_radius=0.13)]
-        blocks = True
-    elif kind == "Fridge":
-        parts = [box(P(0, h / 2, 0), (w, h, d), (0.86, 0.87, 0.89), yaw),
-                 box(P(0, 1.25, d / 2 + 0.004), (w - 0.04, 0.01, 0.008), DARK, yaw),  # door gap
-                 box(P(w / 2 - 0.08, 1.5, d / 2 + 0.03), (0.03, 0.35, 0.04), DARK, yaw),
-                 box(P(w / 2 - 0.08, 0.85, d / 2 + 0.03), (0.03, 0.35, 0.04), DARK, yaw)]
-        blocks = True
-    elif kind == "GarbageCan":
-        parts = [cylinder((x, y, z), 0.14, h, _pick(rng, [(0.2, 0.45, 0.25), (0.45, 0.45, 0.48), (0.15, 0.3, 0.6)]), top_radius=w / 2),
-                 cylinder((x, y + h, z), w / 2 + 0.01, 0.02, BLACK)]
-        blocks = True
-    elif kind == "Kettle":
-        parts = [cylinder((x, y, z), 0.09, 0.2, _pick(rng, [(0.75, 0.12, 0.1), STEEL, (0.95, 0.95, 0.95)]), top_radius=0.06),
-                 box(P(0, 0.2, -0.07), (0.03, 0.08, 0.08), BLACK, yaw), box(P(0, 0.1, 0.1), (0.03, 0.03, 0.08), BLACK, yaw)]
-    elif kind == "Laptop":
-        parts = [box(P(0, 0.01, 0), (w, 0.02, d), (0.75, 0.76, 0.78), yaw),
-                 box(P(0, 0.13, -d / 2 + 0.01), (w, 0.22, 0.015), (0.75, 0.76, 0.78), yaw),
-                 box(P(0, 0.135, -d / 2 + 0.019), (w - 0.03, 0.19, 0.002), (0.15, 0.25, 0.45), yaw)]
-    elif kind == "LightSwitch":
-        parts = [box(P(0, 0, 0), (w, h, d), WHITE, yaw), box(P(0, 0, d / 2 + 0.003), (0.025, 0.045, 0.006), (0.7, 0.7, 0.68), yaw)]
-    elif kind == "Microwave":
-        parts = [box(P(0, h / 2, 0), (w, h, d), _pick(rng, [WHITE, (0.2, 0.2, 0.2), STEEL]), yaw),
-                 box(P(-0.06, h / 2, d / 2 + 0.004), (w * 0.6, h * 0.7, 0.008), BLACK, yaw),
-                 box(P(w / 2 - 0.07, h / 2, d / 2 + 0.004), (0.08, h * 0.7, 0.008), DARK, yaw)]
-    elif kind == "Pan":
-        parts = [cylinder((x, y, z), 0.12, 0.05, BLACK, top_radius=0.13),
-                 box(P(0, 0.04, 0.22), (0.03, 0.02, 0.2), DARK, yaw)]
-    elif kind == "Plate":
-        parts = [cylinder((x, y, z), 0.09, h, _pick(rng, [WHITE, (0.9, 0.85, 0.7)]), top_radius=w / 2, segments=12)]
-    elif kind == "Pot":
-        parts = [cylinder((x, y, z), 0.12, 0.16, STEEL),
-                 box(P(-0.15, 0.13, 0), (0.06, 0.02, 0.03), BLACK, yaw), box(P(0.15, 0.13, 0), (0.06, 0.02, 0.03), BLACK, yaw),
-                 cylinder((x, y + 0.16, z), 0.125, 0.02, DARK)]
-    elif kind == "RemoteControl":
-        parts = [box(P(0, h / 2, 0), (w, h, d), BLACK, yaw), box(P(0, h + 0.001, d / 3), (0.02, 0.002, 0.02), (0.8, 0.1, 0.1), yaw)]
-    elif kind == "Sink":
-        parts = [box(P(0, 0.01, 0), (w, 0.02, d), (0.78, 0.8, 0.82), yaw),
-                 box(P(0, 0.021, 0), (w - 0.08, 0.002, d - 0.08), (0.38, 0.4, 0.43), yaw),
-                 cylinder(P(0, 0.02, -d / 2 + 0.03), 0.02, 0.25, STEEL, segments=6),
-                 box(P(0, 0.26, -d / 2 + 0.09), (0.03, 0.03, 0.14), STEEL, yaw)]
-    elif kind == "StoveBurner":
-        parts = [cylinder((x, y, z), 0.1, 0.015, BLACK, segments=12), cylinder((x, y + 0.015, z), 0.05, 0.004, (0.55, 0.1, 0.08), segments=8)]
-    elif kind == "Television":
-        parts = [box(P(0, 0.03, 0), (0.3, 0.02, 0.2), DARK, yaw), box(P(0, 0.08, 0), (0.06, 0.1, 0.04), DARK, yaw),
-                 box(P(0, 0.13 + (h - 0.13) / 2, 0), (w, h - 0.13, 0.05), BLACK, yaw),
-                 box(P(0, 0.13 + (h - 0.13) / 2, 0.026), (w - 0.04, h - 0.17, 0.002), (0.1, 0.16, 0.24), yaw)]
-    elif kind == "Toaster":
-        parts = [box(P(0, h / 2, 0), (w, h, d), _pick(rng, [STEEL, (0.8, 0.2, 0.15), WHITE]), yaw),
-                 box(P(-0.05, h + 0.001, 0), (0.03, 0.002, d - 0.05), BLACK, yaw),
-                 box(P(0.05, h + 0.001, 0), (0.03, 0.002, d - 0.05), BLACK, yaw)]
-    else:
-        raise ValueError(f"no shape for category {kind!r}")
-    pts = np.concatenate([np.concatenate(p.faces) for p in parts])
-    lo, hi = pts.min(0), pts.max(0)
-    center = tuple(float(v) for v in np.round((lo + hi) / 2, 4))
-    size = tuple(float(v) for v in np.round(hi - lo, 4))
-    return SceneObject(kind, center, size, parts, zone, blocks)
 
 
 # ----------------------------------------------------------------------------------- rules
@@ -404,7 +135,7 @@ class _Layout:
         self.rng, self.bounds, self.notch = rng, bounds, notch
         self.occupied: list[Rect] = [notch] if notch else []
         self.furniture: list[Furniture] = []
-        self.objects: list[SceneObject] = []
+        self.objects: list[PlacedObject] = []
         self.burners: list[tuple[float, float, float, bool]] = []  # (x, y, z, taken)
 
     def free(self, rect: Rect, margin: float) -> bool:
@@ -432,13 +163,13 @@ class _Layout:
     def try_wall(self, w: float, d: float, sides=None, tries: int = 40, margin: float = 0.02):
         sides = list(sides or SIDES)
         for _ in range(tries):
-            side = _pick(self.rng, sides)
+            side = pick(self.rng, sides)
             lo, hi = self.wall_range(side, w)
             if hi < lo:
                 continue
             t = round(float(self.rng.uniform(lo, hi)), 2)
             cx, cz, yaw = self.wall_pose(side, w, d, t)
-            if self.free(_footprint(cx, cz, w, d, yaw), margin):
+            if self.free(footprint(cx, cz, w, d, yaw), margin):
                 return cx, cz, yaw, side
         return None
 
@@ -477,7 +208,7 @@ def _place_furniture(L: _Layout, room_type: str) -> None:
             for sign in rng.permutation([-1, 1]):
                 t = fwd_t + sign * (a.size[0] / 2 + w / 2 + 0.02)
                 cx, cz, yaw = L.wall_pose(side, w, d, t)
-                if L.free(_footprint(cx, cz, w, d, yaw), 0.0):
+                if L.free(footprint(cx, cz, w, d, yaw), 0.0):
                     pose = (cx, cz, yaw)
                     break
             if pose is None and kind == "stove":
@@ -489,7 +220,7 @@ def _place_furniture(L: _Layout, room_type: str) -> None:
             t0 = a.center[0] if side in ("south", "north") else a.center[1]
             for dt in (0.0, 0.25, -0.25, 0.5, -0.5, 0.75, -0.75):
                 cx, cz, yaw = L.wall_pose(side, w, d, t0 + dt)
-                if L.free(_footprint(cx, cz, w, d, yaw), 0.02):
+                if L.free(footprint(cx, cz, w, d, yaw), 0.02):
                     pose = (cx, cz, yaw)
                     break
         elif how == "between":
@@ -497,28 +228,28 @@ def _place_furniture(L: _Layout, room_type: str) -> None:
             if sofa:
                 s = sofa[0]
                 gap = float(rng.uniform(0.45, 0.6))
-                cx, _, cz = _local(s.center[0], 0, s.center[1], s.yaw, 0, 0, s.size[2] / 2 + gap + d / 2)
-                if L.free(_footprint(cx, cz, w, d, s.yaw), 0.0):
+                cx, _, cz = local_point(s.center[0], 0, s.center[1], s.yaw, 0, 0, s.size[2] / 2 + gap + d / 2)
+                if L.free(footprint(cx, cz, w, d, s.yaw), 0.0):
                     pose = (cx, cz, s.yaw)
         elif how == "center":
             x0, z0, x1, z1 = L.bounds
             for _ in range(40):
-                yaw = _pick(rng, [0.0, 90.0])
+                yaw = pick(rng, [0.0, 90.0])
                 cx = round(float(rng.uniform(x0 + 0.9, x1 - 0.9)), 2)
                 cz = round(float(rng.uniform(z0 + 0.9, z1 - 0.9)), 2)
                 # Free-standing pieces keep an aisle (0.55 m) so chairs fit and the agent can pass.
-                if L.free(_footprint(cx, cz, w, d, yaw), 0.55):
+                if L.free(footprint(cx, cz, w, d, yaw), 0.55):
                     pose = (cx, cz, yaw)
                     break
         if pose is not None:
             L.add_furniture(build_furniture(kind, pose[0], pose[1], w, d, pose[2], rng))
 
 
-def _place_on_surface(L: _Layout, kind: str, surfaces: list[Surface], zone: str) -> SceneObject | None:
+def _place_on_surface(L: _Layout, kind: str, surfaces: list[Surface], zone: str) -> PlacedObject | None:
     rng = L.rng
     w, _, d = OBJECT_SIZE[kind]
     for _ in range(30):
-        s = _pick(rng, surfaces)
+        s = pick(rng, surfaces)
         # Half extents in x and z of the object turned to face the surface's front.
         hx, hz = ((w, d) if round(s.yaw) % 180 == 0 else (d, w))
         hx, hz = hx / 2 + 0.01, hz / 2 + 0.01
@@ -537,13 +268,13 @@ def _place_on_surface(L: _Layout, kind: str, surfaces: list[Surface], zone: str)
     return None
 
 
-def _place_object(L: _Layout, kind: str, zones: list[str]) -> SceneObject | None:
+def _place_object(L: _Layout, kind: str, zones: list[str]) -> PlacedObject | None:
     rng = L.rng
     for zone in zones:
         if zone == "burner":
             free = [i for i, b in enumerate(L.burners) if not b[3]]
             if free:
-                i = _pick(rng, free)
+                i = pick(rng, free)
                 x, y, z, _ = L.burners[i]
                 L.burners[i] = (x, y, z, True)
                 return build_object(kind, x, y + 0.015, z, 0.0, rng, "burner")
@@ -579,15 +310,15 @@ def _place_object(L: _Layout, kind: str, zones: list[str]) -> SceneObject | None
     return None
 
 
-def _place_on_wall(L: _Layout, kind: str) -> SceneObject | None:
+def _place_on_wall(L: _Layout, kind: str) -> PlacedObject | None:
     rng = L.rng
     w, h, d = OBJECT_SIZE[kind]
     for _ in range(40):
-        side = _pick(rng, list(SIDES))
+        side = pick(rng, list(SIDES))
         lo, hi = L.wall_range(side, 0.4)
         t = round(float(rng.uniform(lo, hi)), 2)
         cx, cz, yaw = L.wall_pose(side, w, d, t)
-        strip = _footprint(cx, cz, 0.3, 0.6, yaw)
+        strip = footprint(cx, cz, 0.3, 0.6, yaw)
         # Not behind tall furniture, not on the notch's far side.
         tall = [f.footprint for f in L.furniture if f.size[1] > 1.0] + [o.footprint for o in L.objects if o.size[1] > 1.0]
         if L.notch and _overlap(strip, L.notch):
@@ -598,18 +329,18 @@ def _place_on_wall(L: _Layout, kind: str) -> SceneObject | None:
     return None
 
 
-def _place_on_floor(L: _Layout, kind: str, anchor: str) -> SceneObject | None:
+def _place_on_floor(L: _Layout, kind: str, anchor: str) -> PlacedObject | None:
     rng = L.rng
     w, _, d = OBJECT_SIZE[kind]
     cands = [f for f in L.furniture if f.type == anchor] if anchor != "any" else []
     for _ in range(40):
         if cands:
-            a = _pick(rng, cands)
+            a = pick(rng, cands)
             side = _side_of(a) if a.yaw in SIDES.values() else None
             if side is None:
                 break
             fwd_t = a.center[0] if side in ("south", "north") else a.center[1]
-            sign = _pick(rng, [-1, 1])
+            sign = pick(rng, [-1, 1])
             t = fwd_t + sign * (a.size[0] / 2 + w / 2 + float(rng.uniform(0.03, 0.15)))
             cx, cz, _ = L.wall_pose(side, w, d, t)
         else:
@@ -626,7 +357,7 @@ def _place_on_floor(L: _Layout, kind: str, anchor: str) -> SceneObject | None:
     return None
 
 
-def _place_chair(L: _Layout, kind: str, zone: str) -> SceneObject | None:
+def _place_chair(L: _Layout, kind: str, zone: str) -> PlacedObject | None:
     rng = L.rng
     w, _, d = OBJECT_SIZE[kind]
     if zone == "table_side":
@@ -634,16 +365,16 @@ def _place_chair(L: _Layout, kind: str, zone: str) -> SceneObject | None:
         for _ in range(20):
             if not tables:
                 return None
-            t = _pick(rng, tables)
+            t = pick(rng, tables)
             # A chair faces the table from one of its sides (a desk only from its front).
             yaws = [t.yaw] if t.type == "desk" else [0.0, 90.0, 180.0, 270.0]
-            yaw = _pick(rng, yaws)
+            yaw = pick(rng, yaws)
             back = (yaw + 180) % 360
             fx, fz = t.footprint[0], t.footprint[1]
             ex, ez = t.footprint[2] - fx, t.footprint[3] - fz
             reach = (ez if round(yaw) % 180 == 0 else ex) / 2 + d / 2 - 0.12
-            cx, _, cz = _local(t.center[0], 0, t.center[1], back, float(rng.uniform(-0.1, 0.1)), 0, reach)
-            r = _footprint(cx, cz, w, d, yaw)
+            cx, _, cz = local_point(t.center[0], 0, t.center[1], back, float(rng.uniform(-0.1, 0.1)), 0, reach)
+            r = footprint(cx, cz, w, d, yaw)
             if L.free(r, 0.0) or _only_overlaps(L, r, t.footprint):
                 o = build_object(kind, round(cx, 2), 0.0, round(cz, 2), yaw, rng, f"{t.type}_side")
                 L.occupied.append(o.footprint)
@@ -655,9 +386,9 @@ def _place_chair(L: _Layout, kind: str, zone: str) -> SceneObject | None:
         tv = tvs[0]
         for _ in range(20):
             dist = float(rng.uniform(1.6, 2.4))
-            cx, _, cz = _local(tv.center[0], 0, tv.center[1], tv.yaw, float(rng.uniform(-1.2, 1.2)), 0, dist)
+            cx, _, cz = local_point(tv.center[0], 0, tv.center[1], tv.yaw, float(rng.uniform(-1.2, 1.2)), 0, dist)
             yaw = (tv.yaw + 180) % 360
-            r = _footprint(cx, cz, w, d, yaw)
+            r = footprint(cx, cz, w, d, yaw)
             if L.free(r, 0.3):
                 o = build_object(kind, round(cx, 2), 0.0, round(cz, 2), yaw, rng, "facing_tv")
                 L.occupied.append(o.footprint)
@@ -728,7 +459,7 @@ def make_scene(name: str, room_type: str, seed: int, categories: tuple[str, ...]
         if f.type == "stove":  # four burners in a 2x2 pattern on the stove top
             for a in (-0.14, 0.14):
                 for dd in (-0.13, 0.13):
-                    x, y, z = _local(f.center[0], 0.9, f.center[1], f.yaw, a * f.size[0] / 0.6, 0, dd)
+                    x, y, z = local_point(f.center[0], 0.9, f.center[1], f.yaw, a * f.size[0] / 0.6, 0, dd)
                     L.burners.append((round(x, 3), y, round(z, 3), False))
     allowed = set(categories)
     for kind, zones, (nmin, nmax), prob in OBJECT_RULES[room_type]:

@@ -7,7 +7,8 @@ import numpy as np
 from gmn.envs.synth.detector import detect, visible_objects
 from gmn.envs.synth.geometry import box
 from gmn.envs.synth.grid import reachable_points, state_graph, state_key
-from gmn.envs.synth.layout import Scene, _structure, build_furniture, build_object
+from gmn.envs.synth.layout import Scene, _structure
+from gmn.envs.synth.pieces import build_furniture, build_object
 from gmn.envs.synth.render import Renderer
 
 BOUNDS = (-2.0, -2.0, 2.0, 2.0)
