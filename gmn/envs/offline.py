@@ -361,8 +361,32 @@ class OfflineScene:
             raise SceneFormatError(self.name, file, f"not valid JSON ({e})") from None
 
     def _load(self) -> None:
+        """Parse the graph and the visibility map once: state keys, the next-state table, the
+        states where each object is visible (and its inverse), the start states."""
         if self._loaded:
             return
+        keys, index, cells, edges = self._read_graph()
+        visible_states = self._read_visibility(cells)
+        self._keys = tuple(keys)
+        self._index = index
+        self._cells = cells
+        self._table = self._next_state_table(keys, cells, edges)
+        self._visible_states = visible_states
+        self._objects = tuple(_object_from_id(o) for o in sorted(visible_states))
+        # Per state, the ids visible there (inverse of the map), for visible_objects().
+        at: list[list[str]] = [[] for _ in range(len(keys))]
+        for object_id, idx in visible_states.items():
+            for i in idx.tolist():
+                at[i].append(object_id)
+        self._visible_at = tuple(tuple(sorted(a)) for a in at)
+        starts = np.asarray([i for i, c in enumerate(cells) if c[3] == 0], dtype=np.int64)
+        starts.setflags(write=False)
+        self._start_states = starts
+        self._loaded = True
+
+    def _read_graph(self) -> tuple[list[str], dict[str, int], dict[tuple[int, int, int, int], int], set[tuple[int, int]]]:
+        """graph.json as (state keys in graph order, key -> index, grid cell -> index, directed
+        edges as index pairs); SceneFormatError on a malformed node, a duplicate or a dangling link."""
         graph = self._json(GRAPH_FILE)
         if not isinstance(graph, dict) or "nodes" not in graph:
             raise SceneFormatError(self.name, GRAPH_FILE, "expected networkx node-link JSON with 'nodes' and 'links'")
@@ -393,8 +417,10 @@ class OfflineScene:
             edges.add((u, v))
             if not directed:  # the field loads graphs with .to_directed()
                 edges.add((v, u))
+        return keys, index, cells, edges
 
-        # (S, 5) next-state table; a failed action maps a state to itself.
+    def _next_state_table(self, keys: list[str], cells: dict, edges: set[tuple[int, int]]) -> np.ndarray:
+        """(S, 5) int32: the state each move leads to; a failed action maps a state to itself."""
         num = len(keys)
         table = np.tile(np.arange(num, dtype=np.int32)[:, None], (1, NUM_MOVES))
         for i, key in enumerate(keys):
@@ -413,7 +439,10 @@ class OfflineScene:
                 j = cells.get(cell)
                 if j is not None and (i, j) in edges:
                     table[i, action] = j
+        return table
 
+    def _read_visibility(self, cells: dict) -> dict[str, np.ndarray]:
+        """visible_object_map_1.5.json as objectId -> sorted unique state indices (int64)."""
         visible = self._json(VISIBILITY_FILE)
         if not isinstance(visible, dict):
             raise SceneFormatError(self.name, VISIBILITY_FILE, "expected a JSON object objectId -> [state keys]")
@@ -431,23 +460,7 @@ class OfflineScene:
                 if cell in cells:
                     idx.append(cells[cell])
             visible_states[object_id] = np.unique(np.asarray(idx, dtype=np.int64))
-
-        self._keys = tuple(keys)
-        self._index = index
-        self._cells = cells
-        self._table = table
-        self._visible_states = visible_states
-        self._objects = tuple(_object_from_id(o) for o in sorted(visible))
-        # Per state, the ids visible there (inverse of the map), for visible_objects().
-        at: list[list[str]] = [[] for _ in range(num)]
-        for object_id, idx in visible_states.items():
-            for i in idx.tolist():
-                at[i].append(object_id)
-        self._visible_at = tuple(tuple(sorted(a)) for a in at)
-        starts = np.asarray([i for i, c in enumerate(cells) if c[3] == 0], dtype=np.int64)
-        starts.setflags(write=False)
-        self._start_states = starts
-        self._loaded = True
+        return visible_states
 
     # -- public API ------------------------------------------------------------------------------
 
