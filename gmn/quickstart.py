@@ -35,7 +35,7 @@ def quickstart(config: str = "configs/quickstart.yaml") -> dict:
     Args:
         config: the LightningCLI YAML to run (its env.synth_scenes_per_type generates the scenes).
     """
-    from gmn.eval.evaluate import format_results
+    from gmn.eval.run_results import format_results
     from gmn.train.callbacks import LearningCurve
     from gmn.train.cli import lightning_main
 

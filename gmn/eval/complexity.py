@@ -182,7 +182,7 @@ def complexity(
         out: folder for complexity.md / .csv / .json (None: print only).
         stream: also measure the Mamba model with stream memory (O(1) per step, beyond the paper).
     """
-    from gmn.eval.tables import to_csv
+    from gmn.eval.run_results import to_csv
     from gmn.models.info import load_model_config
 
     if steps < 1 or warmup < 0:

@@ -141,7 +141,7 @@ def run_test(module, run_dir: Path, checkpoint: str | None) -> dict:
         **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"
     }
     atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
-    from gmn.eval.tables import write_run_tables
+    from gmn.eval.run_results import write_run_tables
 
     write_run_tables(results, run_dir)  # test_results.csv and .md (paper Tables II-III shape) beside the JSON
     _log_wandb(getattr(module, "logger", None), results)
@@ -154,7 +154,7 @@ def _log_wandb(logger, results: dict) -> None:
         return
     import wandb
 
-    from gmn.eval.tables import RUN_CSV_FIELDS, run_records
+    from gmn.eval.run_results import RUN_CSV_FIELDS, run_records
 
     recs = [r for r in run_records(results) if r["group"] == "overall"]
     logger.experiment.log({"test/results": wandb.Table(columns=RUN_CSV_FIELDS, data=[[r[k] for k in RUN_CSV_FIELDS] for r in recs])})
@@ -162,25 +162,3 @@ def _log_wandb(logger, results: dict) -> None:
         for m in ("SR", "SPL"):
             if r[f"{m}_mean"] is not None:
                 logger.experiment.summary[f"test/{r['method']}/{m}/{r['bucket']}"] = r[f"{m}_mean"]
-
-
-def format_results(results: dict, buckets: tuple[str, ...] = ("ALL", "L>=5")) -> str:
-    """A short Markdown table: SR/SPL (mean ± std) per bucket, one line per row of the results."""
-    from gmn.eval.tables import METHOD_LABELS
-
-    def cell(m):
-        if m["mean"] is None:
-            return "–"
-        return f"{m['mean']:.1f} ± {m['std']:.1f}"
-
-    names = [n for n in METHOD_LABELS if n in results]
-    lab = [b.replace(">=", "≥") for b in buckets]
-    head = ["method"] + [f"{m} {b} (%)" for b in lab for m in ("SR", "SPL")]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name in names:
-        ov = results[name]["overall"]
-        lines.append("| " + " | ".join([METHOD_LABELS[name]] + [cell(ov[b][m]) for b in buckets for m in ("SR", "SPL")]) + " |")
-    if names:
-        n = results[names[0]]["overall"]
-        lines.append("| " + " | ".join(["n (episodes)"] + [c for b in buckets for c in (str(n[b]["n"]), "")]) + " |")
-    return "\n".join(lines)

@@ -16,7 +16,8 @@ import json
 from pathlib import Path
 from typing import Optional, Union
 
-from gmn.eval.tables import build_tables, load_runs, to_csv
+from gmn.eval.run_results import to_csv
+from gmn.eval.tables import CSV_FIELDS, build_tables, load_runs
 
 
 def report(runs: Union[list[str], str], out: str = "reports", memory_length: Optional[int] = None, figures: bool = True) -> dict:
@@ -87,7 +88,7 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
 
     md_path, csv_path = out_dir / "tables.md", out_dir / "tables.csv"
     atomic_write_text(md_path, "\n".join(md))
-    atomic_write_text(csv_path, to_csv(r for t in tables for r in t.records))
+    atomic_write_text(csv_path, to_csv((r for t in tables for r in t.records), CSV_FIELDS))
     atomic_write_text(out_dir / "fits.json", json.dumps(fits, indent=2))
     print("\n".join(md))
     print(f"gmn report: {md_path}, {csv_path}" + (f", {len(figs)} figure files" if figs else ""))

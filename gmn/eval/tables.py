@@ -1,4 +1,5 @@
-"""The paper's result tables (II–V) from ``test_results.json`` files: loading, row identity, Markdown, CSV.
+"""The paper's result tables (II–V) across runs, from ``test_results.json`` files: loading, row
+identity, Markdown, CSV. One run's own tables (``test_results.md`` / ``.csv``) are ``run_results.py``.
 
 A *run* is one ``test_results.json`` written by ``gmn test`` (see ``gmn.eval.evaluate.run_test``).
 Which table row a run fills is read from its ``model_config``, never from its folder name: the
@@ -13,10 +14,7 @@ A row with no run, or a bucket with no episode, is "–": a number is never made
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import math
 import os
 from collections import defaultdict
 from dataclasses import dataclass, field, fields
@@ -24,16 +22,9 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from gmn.eval.metrics import BUCKETS, mean_std
-from gmn.io import atomic_write_text
+from gmn.eval.run_results import METHOD_LABELS, RESULTS_FILE, format_mean_std
 from gmn.models.config import ModelConfig
 
-RESULTS_FILE = "test_results.json"
-
-# The rows of one results file (gmn.eval.evaluate.run_test), in table order. "ours" and "random" are
-# in every file; "rule", "oracle" and "ours_greedy" (absent when the test itself is greedy) in files
-# written since the baselines were added — older files show "–" there.
-METHOD_LABELS = {"random": "Random", "rule": "Rule agent", "oracle": "Shortest-path oracle", "ours": "Ours",
-                 "ours_greedy": "Ours (greedy)"}
 BASELINE_ROWS = ("random", "rule", "oracle")
 
 # ModelConfig switches that name a row of the paper's tables (Tables I, II, IV, V).
@@ -249,11 +240,7 @@ class Cell:
     runs: int = 0  # training runs pooled
 
     def fmt(self, digits: int = 2) -> str:
-        if self.mean is None or (isinstance(self.mean, float) and math.isnan(self.mean)):
-            return "–"
-        if self.std is None:
-            return f"{self.mean:.{digits}f}"
-        return f"{self.mean:.{digits}f} ± {self.std:.{digits}f}"
+        return format_mean_std(self.mean, self.std, digits)
 
 
 MISSING = Cell(None, None)
@@ -501,84 +488,3 @@ def build_tables(runs: Sequence[Run], memory_length: int | None = None) -> tuple
 
 
 CSV_FIELDS = ["table", "benchmark", "row", "label", "method", "bucket", "metric", "mean", "std", "n", "runs"]
-
-
-def to_csv(records: Iterable[dict], fieldnames: Sequence[str] = CSV_FIELDS) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(fieldnames), lineterminator="\n")
-    w.writeheader()
-    for r in records:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fieldnames})
-    return buf.getvalue()
-
-
-# --------------------------------------------------------------------------- one run (gmn test)
-
-def _fmt(m: dict | None, digits: int = 2) -> str:
-    if not m or m.get("mean") is None:
-        return "–"
-    return Cell(float(m["mean"]), None if m.get("std") is None else float(m["std"])).fmt(digits)
-
-
-def run_markdown(results: dict) -> str:
-    """One run's results shaped like paper Tables II–III (all buckets), then per room type and target."""
-    buckets = list(BUCKETS)
-    lab = {b: b.replace(">=", "≥") for b in buckets}
-    head = f"## Test results — {results.get('episodes', '?')} episodes × {results.get('runs', '?')} runs" \
-           f"{' (greedy)' if results.get('greedy') else ' (sampled actions)'}\n\n"
-    if results.get("checkpoint"):
-        head += f"checkpoint: `{results['checkpoint']}`; data: `{results.get('data_dir', '?')}`\n\n"
-    hdr = ["Method"] + [f"SR {lab[b]} (%)" for b in buckets] + [f"SPL {lab[b]} (%)" for b in buckets]
-    lines = ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
-    for name, label in METHOD_LABELS.items():
-        if name not in results:
-            continue
-        ov = results[name]["overall"]
-        lines.append("| " + " | ".join([label] + [_fmt(ov[b]["SR"]) for b in buckets] + [_fmt(ov[b]["SPL"]) for b in buckets]) + " |")
-    lines.append("| n (episodes) | " + " | ".join(str(results["ours"]["overall"][b]["n"]) for b in buckets) + " |" + " |" * len(buckets))
-    out = head + "\n".join(lines) + "\n"
-    for group, title in (("room_type", "Per room type"), ("target", "Per target")):
-        keys = sorted(set(results["ours"].get(group, {})) | set(results["random"].get(group, {})))
-        if not keys:
-            continue
-        others = [m for m in METHOD_LABELS if m != "ours" and m in results]
-        hdr = [title.split()[-1].replace("type", "room type"), "n", "SR ALL (%)", "SPL ALL (%)", "SR L≥5 (%)",
-               "SPL L≥5 (%)"] + [f"{METHOD_LABELS[m]} SR ALL (%)" for m in others]
-        rows = ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
-        for k in keys:
-            o = results["ours"].get(group, {}).get(k, {})
-            rows.append("| " + " | ".join([k, str(o.get("ALL", {}).get("n", 0)), _fmt(o.get("ALL", {}).get("SR")),
-                                           _fmt(o.get("ALL", {}).get("SPL")), _fmt(o.get("L>=5", {}).get("SR")),
-                                           _fmt(o.get("L>=5", {}).get("SPL"))]
-                                          + [_fmt(results[m].get(group, {}).get(k, {}).get("ALL", {}).get("SR"))
-                                             for m in others]) + " |")
-        out += f"\n### {title}\n\n" + "\n".join(rows) + "\n"
-    return out
-
-
-RUN_CSV_FIELDS = ["method", "group", "key", "bucket", "n", "SR_mean", "SR_std", "SPL_mean", "SPL_std"]
-
-
-def run_records(results: dict) -> list[dict]:
-    """One CSV record per (method, group, key, bucket) of a results dict."""
-    recs = []
-    for method in [m for m in METHOD_LABELS if m in results]:
-        res = results[method]
-        groups = [("overall", "", res["overall"])] + [(g, k, v) for g in ("room_type", "target")
-                                                       for k, v in sorted(res.get(g, {}).items())]
-        for group, key, node in groups:
-            for b in BUCKETS:
-                c = node.get(b) or {}
-                recs.append({"method": method, "group": group, "key": key, "bucket": b, "n": c.get("n", 0),
-                             "SR_mean": (c.get("SR") or {}).get("mean"), "SR_std": (c.get("SR") or {}).get("std"),
-                             "SPL_mean": (c.get("SPL") or {}).get("mean"), "SPL_std": (c.get("SPL") or {}).get("std")})
-    return recs
-
-
-def write_run_tables(results: dict, run_dir: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``test_results.csv`` and ``test_results.md`` beside ``test_results.json``."""
-    run_dir = Path(run_dir)
-    csv_path, md_path = run_dir / "test_results.csv", run_dir / "test_results.md"
-    atomic_write_text(csv_path, to_csv(run_records(results), RUN_CSV_FIELDS))
-    atomic_write_text(md_path, run_markdown(results))
-    return csv_path, md_path

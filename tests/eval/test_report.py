@@ -11,7 +11,8 @@ import pytest
 import yaml
 
 from gmn.eval.report import report
-from gmn.eval.tables import ROWS, RunError, load_run, row_of, run_markdown
+from gmn.eval.run_results import run_markdown
+from gmn.eval.tables import ROWS, RunError, load_run, row_of
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
@@ -95,7 +96,7 @@ def test_report_and_run_tables_show_the_baseline_rows(two_runs, tmp_path):
         methods = {r["method"] for r in csv.DictReader(f)}
     assert methods == {"ours", "ours_greedy", "random", "rule", "oracle"}
 
-    from gmn.eval.evaluate import format_results
+    from gmn.eval.run_results import format_results
 
     table = format_results(full)
     for label in ("Random", "Rule agent", "Shortest-path oracle", "Ours", "Ours (greedy)"):
