@@ -131,18 +131,6 @@ class PolicyState(NamedTuple):
         """Select batch rows (an int tensor, slice or bool mask) from every field."""
         return PolicyState(*(t[idx] for t in self))
 
-    def detach(self) -> "PolicyState":
-        return PolicyState(*(t.detach() for t in self))
-
-    def to(self, *args, **kwargs) -> "PolicyState":
-        return PolicyState(*(t.to(*args, **kwargs) for t in self))
-
-    @staticmethod
-    def stack(states: list["PolicyState"], dim: int = 0) -> "PolicyState":
-        """Stack states field by field (e.g. the per-step states of a rollout: dim=0 -> (L, B, ...))."""
-        return PolicyState(*(torch.stack(ts, dim) for ts in zip(*states)))
-
-    @staticmethod
-    def cat(states: list["PolicyState"]) -> "PolicyState":
-        """Concatenate along the batch dimension."""
-        return PolicyState(*(torch.cat(ts, 0) for ts in zip(*states)))
+    def clone(self) -> "PolicyState":
+        """A copy that later in-place writes to the original do not reach."""
+        return PolicyState(*(t.clone() for t in self))

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from gmn.models.state import PolicyState
+
 
 class RolloutStorage:
     def __init__(
@@ -34,7 +36,7 @@ class RolloutStorage:
         self.dones = torch.zeros((s, e), device=device)  # 1: obs[t] starts a new episode
         self.expert = torch.zeros((s, e), dtype=torch.long, device=device)  # the expert's action at obs[t]
         self.expert_mask = torch.zeros((s, e), dtype=torch.long, device=device)  # bit a: a is optimal at obs[t]
-        self.state0: Any = None
+        self.state0: PolicyState | None = None
 
     def insert(self, t: int, obs: dict[str, torch.Tensor], done: torch.Tensor, action: torch.Tensor,
                logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor,
@@ -58,7 +60,7 @@ class RolloutStorage:
         new.obs = {k: v.clone() for k, v in self.obs.items()}
         for name in ("actions", "logp", "values", "rewards", "dones", "expert", "expert_mask"):
             setattr(new, name, getattr(self, name).clone())
-        new.state0 = type(self.state0)(*(x.clone() for x in self.state0))
+        new.state0 = self.state0.clone()
         return new
 
     def env_slice(self, envs: torch.Tensor) -> dict[str, Any]:
@@ -71,5 +73,5 @@ class RolloutStorage:
             "dones": self.dones[:, envs],
             "expert": self.expert[:, envs],
             "expert_mask": self.expert_mask[:, envs],
-            "state0": type(self.state0)(*(x[envs] for x in self.state0)),
+            "state0": self.state0.index(envs),
         }
