@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from gmn.models.policy import OBS_KEYS
+from gmn.observation import DET_FEATURE_DIM, OBS_KEYS, RESNET_SHAPE
 from gmn.models.state import PolicyState
+from gmn_edge.model import make_session
 
 
 class ParityError(RuntimeError):
@@ -35,22 +36,13 @@ def synthetic_observations(num_nodes: int, steps: int, batch: int, seed: int = 0
         xy = rng.random((batch, num_nodes, 2)) * 0.5
         wh = rng.random((batch, num_nodes, 2)) * 0.5
         out.append({
-            "resnet": np.maximum(rng.standard_normal((batch, 512, 7, 7)), 0).astype(np.float32),  # (B, 512, 7, 7)
-            "det_features": (rng.standard_normal((batch, num_nodes, 256)) * seen[..., None]).astype(np.float32),
+            "resnet": np.maximum(rng.standard_normal((batch, *RESNET_SHAPE)), 0).astype(np.float32),  # (B, 512, 7, 7)
+            "det_features": (rng.standard_normal((batch, num_nodes, DET_FEATURE_DIM)) * seen[..., None]).astype(np.float32),
             "det_boxes": (np.concatenate([xy, xy + wh], -1) * seen[..., None]).astype(np.float32),  # (B, N, 4)
             "det_scores": (rng.uniform(0.3, 1.0, (batch, num_nodes)) * seen).astype(np.float32),  # (B, N)
             "target": target.copy(),
         })
     return out
-
-
-def _session(path: str, threads: int = 1):
-    import onnxruntime as ort
-
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = threads  # onnxruntime ignores OMP_NUM_THREADS
-    options.inter_op_num_threads = 1
-    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
 @torch.no_grad()
@@ -62,7 +54,7 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
     max |PyTorch| for its logits and for its values."""
     config = policy.config
     steps = steps if steps is not None else config.memory_length + 8
-    session = _session(onnx_path)
+    session = make_session(onnx_path)
     graph_inputs = {i.name for i in session.get_inputs()}  # the no-graph baseline reads only resnet
     num_actions = config.num_actions
     worst_logit, worst_value = 0.0, 0.0
@@ -121,7 +113,7 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
                        atol: float = 1e-3, seed: int = 0) -> dict:
     """A perception model on random uint8 images at each batch size; max |diff| relative to the
     output scale must be within ``atol`` (conv stacks accumulate float error; 1e-3 of the scale)."""
-    session = _session(onnx_path)
+    session = make_session(onnx_path)
     rng = np.random.default_rng(seed)
     worst = 0.0
     for batch in batch_sizes:
