@@ -33,7 +33,7 @@ model:
     algorithm: dagger
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 1200000        # ≈ 2 h at the quickstart's ~170 env steps/s
+    total_env_steps: 1200000        # ≈ 1.5–2 h on 2 cores at the quickstart's DAgger rate (170–240 env steps/s)
     lr: 0.001
     value_coef: 0.1
     max_grad_norm: 10.0

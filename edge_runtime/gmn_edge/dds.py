@@ -39,7 +39,7 @@ except ImportError as e:  # the callers turn this into "refused to start"
     raise ImportError(f"the dds adapter needs the cyclonedds package: pip install 'gmn-edge[dds]' ({e})") from None
 
 from gmn_edge import topics
-from gmn_edge.faults import ActuatorFault, CameraFault
+from gmn_edge.faults import ActuatorFault
 from gmn_edge.sink import Sink
 
 T = topics.dds_type_name
@@ -223,9 +223,7 @@ class DdsCamera:
         self._reader = DataReader(dp, Topic(dp, topics.dds_topic_name(self.spec), Image_), qos=image_qos())
         self._waitset = WaitSet(dp)
         self._waitset.attach(ReadCondition(self._reader, SampleState.Any | ViewState.Any | InstanceState.Any))
-        self._latest: Optional[tuple] = None
-        self._error: Optional[str] = None
-        self._cond = threading.Condition()
+        self._newest = topics.NewestImage(f"dds {self.spec}")
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="gmn-edge-camera-dds", daemon=True)
         self.frames_delivered = 0
@@ -237,29 +235,16 @@ class DdsCamera:
                 # a publisher that goes away leaves an InvalidSample (no data): not a frame
                 samples = [x for x in self._reader.take(N=16) if isinstance(x, Image_)]
                 if samples:
-                    with self._cond:
-                        self._latest = (time.monotonic(), samples[-1])
-                        self._cond.notify_all()
+                    self._newest.put(samples[-1])
         except Exception as e:  # noqa: BLE001 - the consumer reports it as a camera fault
-            with self._cond:
-                self._error = f"dds {self.spec}: {type(e).__name__}: {e}"
-                self._cond.notify_all()
+            self._newest.fail(f"dds {self.spec}: {type(e).__name__}: {e}")
 
     def open(self) -> "DdsCamera":
         self._thread.start()
         return self
 
     def read(self, timeout: float, newer_than: Optional[float] = None):
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while self._latest is None or (newer_than is not None and self._latest[0] <= newer_than):
-                if self._error is not None:
-                    raise CameraFault(f"{self._error} after {self.frames_delivered} frames")
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise CameraFault(f"dds {self.spec}: no image for {timeout:.1f} s after {self.frames_delivered} frames")
-                self._cond.wait(left)
-            msg = self._latest[1]
+        msg = self._newest.take(timeout, newer_than, self.frames_delivered)
         frame = topics.image_to_rgb(msg.encoding, msg.height, msg.width, msg.step, msg.data, f"dds {self.spec}")
         self.frames_delivered += 1
         return frame

@@ -14,11 +14,10 @@ and ``publish_command`` over real DDS traffic.
 from __future__ import annotations
 
 import threading
-import time
 from typing import Optional
 
 from gmn_edge import topics
-from gmn_edge.faults import ActuatorFault, CameraFault
+from gmn_edge.faults import ActuatorFault
 from gmn_edge.sink import Sink
 
 
@@ -75,8 +74,7 @@ class Ros2Camera:
 
         self.spec = topics.image_topic(topic)
         self.node = _node("gmn_edge_camera")
-        self._latest = None
-        self._cond = threading.Condition()
+        self._newest = topics.NewestImage(f"ros2 {self.spec}")
         self.frames_delivered = 0
         qos = QoSProfile(depth=topics.IMAGE_DEPTH, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -89,23 +87,14 @@ class Ros2Camera:
         rclpy.spin(self.node)
 
     def _on_image(self, msg) -> None:
-        with self._cond:
-            self._latest = (time.monotonic(), msg)
-            self._cond.notify_all()
+        self._newest.put(msg)
 
     def open(self) -> "Ros2Camera":
         self._spin.start()
         return self
 
     def read(self, timeout: float, newer_than: Optional[float] = None):
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while self._latest is None or (newer_than is not None and self._latest[0] <= newer_than):
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise CameraFault(f"ros2 {self.spec}: no image for {timeout:.1f} s after {self.frames_delivered} frames")
-                self._cond.wait(left)
-            msg = self._latest[1]
+        msg = self._newest.take(timeout, newer_than, self.frames_delivered)
         frame = topics.image_to_rgb(msg.encoding, msg.height, msg.width, msg.step, msg.data, f"ros2 {self.spec}")
         self.frames_delivered += 1
         return frame

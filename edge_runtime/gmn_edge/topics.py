@@ -23,6 +23,7 @@ and the loop only ever wants the newest frame.
 from __future__ import annotations
 
 import json
+import threading
 import time
 from typing import Callable, Optional
 
@@ -95,3 +96,39 @@ def image_to_rgb(encoding: str, height: int, width: int, step: int, data, source
     if encoding == "bgr8":
         img = img[..., ::-1]
     return np.ascontiguousarray(img)
+
+
+class NewestImage:
+    """The newest image message with its arrival time, handed from a subscriber thread to ``read``.
+
+    Both camera adapters keep exactly this: ``put`` from the middleware's thread, ``fail`` when that
+    thread dies, ``take`` waits for a message newer than ``newer_than`` (monotonic seconds)."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source  # "ros2 /camera/image_raw": the prefix of every fault message
+        self._latest: Optional[tuple[float, object]] = None
+        self._error: Optional[str] = None
+        self._cond = threading.Condition()
+
+    def put(self, msg) -> None:
+        with self._cond:
+            self._latest = (time.monotonic(), msg)
+            self._cond.notify_all()
+
+    def fail(self, error: str) -> None:
+        with self._cond:
+            self._error = error
+            self._cond.notify_all()
+
+    def take(self, timeout: float, newer_than: Optional[float], delivered: int):
+        """The newest message; CameraFault after ``timeout`` s without one, or once ``fail`` was called."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self._latest is None or (newer_than is not None and self._latest[0] <= newer_than):
+                if self._error is not None:
+                    raise CameraFault(f"{self._error} after {delivered} frames")
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise CameraFault(f"{self.source}: no image for {timeout:.1f} s after {delivered} frames")
+                self._cond.wait(left)
+            return self._latest[1]
