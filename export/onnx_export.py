@@ -29,7 +29,7 @@ import torch
 from torch import nn
 
 from gmn.export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, onnx_io, publish, write_sidecar
-from gmn.observation import ACTIONS, DONE, OBS_KEYS, observation_spec
+from gmn.observation import ACTIONS, DETR_FEATURES, DONE, OBS_KEYS, ROI_FEATURES, observation_spec
 from gmn.models.state import PolicyState, state_spec
 
 POLICY_FILE = "policy.onnx"
@@ -154,13 +154,25 @@ def quantize_policy(path: Path, quantize: str) -> dict:
             "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
 
 
-def export_resnet(out_dir: Path, weights: Optional[str], seed: int) -> tuple[Path, nn.Module]:
-    from gmn.export.perception import RESNET_INPUT, ResNetFeatures
+def export_resnet(out_dir: Path, weights: Optional[str], seed: int, roi_nodes: Optional[int] = None) -> tuple[Path, nn.Module]:
+    """resnet18.onnx: image → feature_map; with ``roi_nodes`` N (a policy trained on the built-in
+    benchmark) also det_boxes (B, N, 4), det_scores (B, N) → det_features (B, N, 256), the benchmark's
+    ROI features of the detector's boxes."""
+    from gmn.export.perception import RESNET_INPUT, ResNetFeatures, ResNetRoiFeatures
 
-    model = ResNetFeatures(weights, seed)
     path = out_dir / RESNET_FILE
-    _onnx_export(model, (torch.zeros(1, *RESNET_INPUT, 3, dtype=torch.uint8),), path, ["image"], ["feature_map"],
-                 {"image": {0: BATCH}, "feature_map": {0: BATCH}})
+    image = torch.zeros(1, *RESNET_INPUT, 3, dtype=torch.uint8)
+    if roi_nodes is None:
+        model = ResNetFeatures(weights, seed)
+        _onnx_export(model, (image,), path, ["image"], ["feature_map"], {"image": {0: BATCH}, "feature_map": {0: BATCH}})
+        return path, model
+    if weights is not None:
+        raise ValueError(f"resnet_weights={weights!r}: the policy was trained on the built-in benchmark's ROI features, "
+                         "which only its own backbone reproduces (resnet_seed); leave resnet_weights unset")
+    model = ResNetRoiFeatures(seed)
+    args = (image, torch.zeros(1, roi_nodes, 4), torch.zeros(1, roi_nodes))
+    inputs, outputs = ["image", "det_boxes", "det_scores"], ["feature_map", "det_features"]
+    _onnx_export(model, args, path, inputs, outputs, {n: {0: BATCH} for n in inputs + outputs})
     return path, model
 
 
@@ -190,8 +202,9 @@ def _image_preprocessing(size: tuple[int, int]) -> dict:
 
 def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str = "coco",
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
-           resnet_weights: Optional[str] = None, resnet_seed: int = 0, verify: bool = True,
-           verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None) -> dict:
+           resnet_weights: Optional[str] = None, resnet_seed: Optional[int] = None, verify: bool = True,
+           verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None,
+           allow_feature_mismatch: bool = False) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -207,11 +220,15 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         resnet: also export ResNet-18 (image → 512×7×7).
         resnet_weights: torchvision resnet18 state dict; None: the benchmark's backbone
             (ImageNet from the local torch hub cache, else seeded random — the tag is recorded).
-        resnet_seed: seed of that random backbone (the data's ``backbone_seed``).
+        resnet_seed: seed of that random backbone and of the ROI projection; None: the training
+            data's (the checkpoint's ``feature_source``), else 0.
         verify: run the onnxruntime-vs-PyTorch checks (policy always at batch 1 and 2).
         verify_steps: steps per verification episode (default memory_length + 8).
         quantize: None (float32, exact), 'lstm' (int8 LSTM weights) or 'all' (int8 LSTM and matrix
             products); checked against float32 within ``QUANTIZED_ATOL`` + ``QUANTIZED_RTOL``.
+        allow_feature_mismatch: export even when the perception would not produce the features the
+            policy was trained on (checkpoint ``feature_source``); recorded in the sidecar
+            (``features.override``), which ``gmn-edge`` otherwise refuses (docs/export.md, "Feature source").
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
@@ -224,7 +241,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     out_dir = _staging_folder(final_dir)
     try:
         sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
-                               resnet_weights, resnet_seed, verify, verify_steps, quantize)
+                               resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch)
         swap_into_place(out_dir, final_dir)
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
@@ -301,28 +318,75 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
-                 resnet_seed, verify, verify_steps, quantize) -> dict:
+                 resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch=False) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 
     policy, meta = _load_finite_policy(ckpt)
     vocab = load_vocabulary(policy.config.vocabulary)
+    trained = meta.get("feature_source")
+    roi = trained is not None and trained["det_features"] == ROI_FEATURES and resnet
+    seed = _resnet_seed(resnet_seed, trained)
     t0 = time.perf_counter()
     written: dict[str, _Written] = {}
     written["policy"], state_entries, observation = _export_policy_step(policy, out_dir, quantize, verify, verify_steps)
     if resnet:
-        written["resnet"] = _export_resnet_step(out_dir, resnet_weights, resnet_seed, verify)
+        written["resnet"] = _export_resnet_step(out_dir, resnet_weights, seed, verify,
+                                                policy.num_nodes if roi else None)
     if detector is not None:
         written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
                                                     score_threshold, verify)
+    features = _check_feature_source(ckpt, trained, written, roi, seed, allow_feature_mismatch)
+    if roi:  # the benchmark's ROI features come out of resnet18.onnx, from the detector's boxes
+        observation = [dict(o, source="resnet:det_features") if o["name"] == "det_features" else o for o in observation]
     models = {name: w.entry for name, w in written.items()}
     _check_single_files(models)
     sidecar = _sidecar(policy, meta, ckpt, vocab, models, observation, state_entries,
                        preprocessing={n: w.preprocessing for n, w in written.items() if w.preprocessing is not None},
                        verification={n: w.verification for n, w in written.items() if w.verification is not None},
                        export_seconds=round(time.perf_counter() - t0, 2))
+    sidecar["features"] = features
     write_sidecar(out_dir, sidecar)
     return sidecar
+
+
+def _resnet_seed(resnet_seed: Optional[int], trained: Optional[dict]) -> int:
+    """The backbone/ROI seed: given, else the training data's, else 0."""
+    if resnet_seed is not None:
+        return int(resnet_seed)
+    if trained is None:
+        return 0
+    if trained.get("roi_seed") is not None:
+        return int(trained["roi_seed"])
+    tag = str(trained.get("resnet", ""))
+    return int(tag.rsplit("-", 1)[1]) if tag.startswith("random-seed-") else 0
+
+
+def _check_feature_source(ckpt: str, trained: Optional[dict], written: dict, roi: bool, seed: int,
+                          allow: bool) -> dict:
+    """The sidecar's ``features``: what the policy was trained on, what the exported perception
+    produces, and whether a difference was allowed. ValueError on a difference unless ``allow``."""
+    exported = {"det_features": None, "resnet": None, "roi_seed": None}  # None: not produced by this export
+    if "resnet" in written:
+        exported["resnet"] = written["resnet"].entry["weights"]
+    if roi:
+        exported["det_features"], exported["roi_seed"] = ROI_FEATURES, seed
+    elif "detector" in written:
+        exported["det_features"] = DETR_FEATURES
+    if trained is None:
+        warnings.warn(f"ckpt={ckpt!r} records no feature_source (trained before gmn recorded it): the export "
+                      "cannot check that its perception produces the features the policy was trained on")
+        return {"trained": None, "exported": exported, "override": False}
+    differ = [k for k, v in exported.items() if v is not None and trained.get(k) != v]
+    if differ and not allow:
+        raise ValueError(
+            f"ckpt={ckpt!r}: the policy was trained on features {trained}, but this export's perception would "
+            f"produce {exported} (different: {differ}); a policy only works on its own feature space. Export the "
+            "training data's backbone (resnet_seed / ImageNet weights in the torch hub cache), or pass "
+            "allow_feature_mismatch=True (--allow_feature_mismatch true) to export anyway, recorded in the sidecar")
+    if differ:
+        warnings.warn(f"exporting with features {exported} for a policy trained on {trained} (allowed)")
+    return {"trained": trained, "exported": exported, "override": bool(differ)}
 
 
 def _load_finite_policy(ckpt: str):
@@ -366,17 +430,19 @@ def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str
     return _Written(entry, None, v), state_entries, observation
 
 
-def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_seed: int, verify: bool) -> _Written:
-    """resnet18.onnx, verified if ``verify``."""
+def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_seed: int, verify: bool,
+                        roi_nodes: Optional[int] = None) -> _Written:
+    """resnet18.onnx (with the benchmark's ROI features when ``roi_nodes``), verified if ``verify``."""
     from gmn.export.perception import RESNET_INPUT
 
-    path, module = export_resnet(out_dir, resnet_weights, resnet_seed)
+    path, module = export_resnet(out_dir, resnet_weights, resnet_seed, roi_nodes)
     entry = model_entry(path, weights=module.weights_tag)
     v = None
     if verify:
-        from gmn.export.verify import verify_image_model
+        from gmn.export.verify import verify_image_model, verify_roi_model
 
-        v = verify_image_model(module, str(path), RESNET_INPUT)
+        v = (verify_image_model(module, str(path), RESNET_INPUT) if roi_nodes is None
+             else verify_roi_model(module, str(path), RESNET_INPUT, roi_nodes))
     return _Written(entry, _image_preprocessing(RESNET_INPUT), v)
 
 

@@ -132,3 +132,29 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
             if not rel <= atol:
                 raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
+
+
+def verify_roi_model(module: torch.nn.Module, onnx_path: str, image_shape: tuple[int, int], num_nodes: int,
+                     batch_sizes=(1, 2), atol: float = 1e-3, seed: int = 0) -> dict:
+    """The ResNet + ROI-feature model on random images and boxes (some categories undetected) at
+    each batch size; max |diff| relative to each output's scale within ``atol``."""
+    session = make_session(onnx_path)
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for batch in batch_sizes:
+        image = rng.integers(0, 256, (batch, *image_shape, 3), dtype=np.uint8)
+        lo = rng.uniform(0.0, 0.6, (batch, num_nodes, 2))
+        boxes = np.concatenate([lo, lo + rng.uniform(0.05, 0.4, (batch, num_nodes, 2))], -1).clip(0, 1).astype(np.float32)
+        scores = (rng.uniform(size=(batch, num_nodes)) * (rng.uniform(size=(batch, num_nodes)) < 0.5)).astype(np.float32)
+        with torch.no_grad():
+            ref = module(torch.from_numpy(image), torch.from_numpy(boxes), torch.from_numpy(scores))
+        got = session.run(None, {"image": image, "det_boxes": boxes, "det_scores": scores})
+        for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
+            r = r.numpy()
+            if g.shape != r.shape or not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
+                raise ParityError(f"{onnx_path}: {name} at batch {batch}: shape {g.shape} vs PyTorch {r.shape}, or not finite")
+            rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
+            worst = max(worst, rel)
+            if not rel <= atol:
+                raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
+    return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}

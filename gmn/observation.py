@@ -33,6 +33,22 @@ ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Done
 DONE = ACTIONS.index("Done")  # 5
 
 
+# Where the features of an observation come from (docs/data_format.md, "Feature source"): a policy
+# only works on the feature space it was trained on, so data, checkpoint and export sidecar record it.
+ROI_FEATURES = "roi-resnet18"  # the built-in benchmark: ROI-Align of the ResNet-18 maps, seeded projection
+DETR_FEATURES = "detr-decoder"  # the field's offline data: DETR's decoder output of the box's query
+
+
+def feature_source(det_features: str, resnet: str, roi_seed: int | None = None) -> dict:
+    """``{"det_features", "resnet", "roi_seed"}``: the detection feature kind, the ResNet-18 weights
+    tag (``imagenet``, ``random-seed-<s>``, ``file:<name>``) and, for ROI features, the seed of their
+    fixed projection (None otherwise)."""
+    if det_features not in (ROI_FEATURES, DETR_FEATURES):
+        raise ValueError(f"det_features={det_features!r}: expected {ROI_FEATURES!r} or {DETR_FEATURES!r}")
+    return {"det_features": det_features, "resnet": str(resnet),
+            "roi_seed": int(roi_seed) if det_features == ROI_FEATURES else None}
+
+
 def observation_spec(num_categories: int) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """Name -> (shape, dtype) of one unbatched observation, in ``OBS_KEYS`` order: the one
     definition the envs' spaces, the policy's input check and the export read."""

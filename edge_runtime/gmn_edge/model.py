@@ -183,6 +183,10 @@ class EdgeModel:
         models = sc["models"]
         self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest), sc)
         self.resnet = self.detector = None
+        self._check_features(sc.get("features"))
+        # A policy trained on the built-in benchmark: resnet18.onnx also turns the detector's boxes into
+        # the benchmark's ROI features (docs/export.md, "Feature source").
+        self.roi = "det_boxes" in [i["name"] for i in models.get("resnet", {}).get("inputs", [])]
         if perception:
             if "resnet" not in models:
                 raise ModelMismatch(f"{self.model_dir}: no resnet model in the sidecar; export with resnet=True")
@@ -195,6 +199,23 @@ class EdgeModel:
             elif require_detector:
                 raise ModelMismatch(f"{self.model_dir}: no detector.onnx (export with --detector PATH); "
                                     "pass --no-detector to run with no detections (the graph then sees nothing)")
+
+    def _check_features(self, features: Optional[dict]) -> None:
+        """ModelMismatch when the exported perception does not produce the features the policy was
+        trained on (sidecar ``features``), unless the export recorded an explicit override."""
+        if not features or features.get("trained") is None:
+            self.log("warning: the sidecar does not say which features the policy was trained on "
+                     "(an older export or checkpoint): the perception cannot be checked against it")
+            return
+        trained, exported = features["trained"], features.get("exported") or {}
+        differ = sorted(k for k, v in exported.items() if v is not None and trained.get(k) != v)
+        if differ and not features.get("override"):
+            raise ModelMismatch(f"{self.model_dir}: the policy was trained on features {trained}, the exported "
+                                f"perception produces {exported} (different: {differ}); re-export with the "
+                                "training data's backbone, or export with --allow_feature_mismatch true")
+        if differ:
+            self.log(f"warning: perception features {exported} differ from the policy's training features "
+                     f"{trained} ({differ}); the export allowed it (features.override), expect worse behaviour")
 
     def check_frame(self, rgb) -> None:
         """CameraFault unless ``rgb`` is a uint8 (H, W, 3) frame the perception models can take: not
@@ -247,11 +268,16 @@ class EdgeModel:
             img = rgb if rgb.shape[:2] == (h, w) else cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
             return np.ascontiguousarray(img)[None]  # (1, h, w, 3)
 
-        obs = {"resnet": self.resnet.run(None, {"image": resized("resnet")})[0]}  # (1, 512, 7, 7)
+        obs = {}
         if self.detector is not None:
             f, b, s = self.detector.run(None, {"image": resized("detector")})
             obs.update(det_features=f, det_boxes=b, det_scores=s)
         else:  # no detections: zeros of the shapes the policy reads (the graph's "not detected")
             obs.update({k: np.zeros([1, *shape[1:]], np.float32) for k, shape in self.policy.obs_shapes.items()
                         if k in PERCEPTION_KEYS and k != "resnet"})
+        if self.roi:  # the detector's boxes, the benchmark's ROI features (replacing the detector's own)
+            obs["resnet"], obs["det_features"] = self.resnet.run(
+                None, {"image": resized("resnet"), "det_boxes": obs["det_boxes"], "det_scores": obs["det_scores"]})
+        else:
+            obs["resnet"] = self.resnet.run(None, {"image": resized("resnet")})[0]  # (1, 512, 7, 7)
         return obs

@@ -33,7 +33,7 @@ import numpy as np
 
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
 from gmn.data.scenes import floorplan_room_type, room_type_from_name
-from gmn.observation import ACTIONS, DET_FEATURE_DIM, RESNET_SHAPE
+from gmn.observation import ACTIONS, DET_FEATURE_DIM, DETR_FEATURES, RESNET_SHAPE, ROI_FEATURES, feature_source
 
 GRID_FILE = "grid.json"
 GRAPH_FILE = "graph.json"
@@ -706,6 +706,25 @@ class OfflineScene:
                 m = self._json(METADATA_FILE)
                 self._metadata = {"objects": m} if isinstance(m, list) else m if isinstance(m, dict) else {}
         return self._metadata
+
+    @property
+    def feature_source(self) -> dict:
+        """Where this scene's features come from (``gmn.observation.feature_source``): metadata.json's
+        ``feature_source``; for older built-in-benchmark scenes (``generator`` gmn-synth) ROI features
+        of the backbone their ``resnet_weights`` names; else the field's data: DETR decoder features
+        and ImageNet ResNet-18 maps (docs/data_format.md, "Feature source")."""
+        meta = self.metadata
+        src = meta.get("feature_source")
+        if isinstance(src, dict):
+            try:
+                return feature_source(src["det_features"], src["resnet"], src.get("roi_seed"))
+            except (KeyError, ValueError) as e:
+                raise SceneFormatError(self.name, METADATA_FILE, f"feature_source: {e}") from None
+        if str(meta.get("generator", "")).startswith("gmn-synth"):
+            tag = str(meta.get("resnet_weights", "random-seed-0"))
+            seed = int(tag.rsplit("-", 1)[1]) if tag.startswith("random-seed-") else 0
+            return feature_source(ROI_FEATURES, tag, seed)
+        return feature_source(DETR_FEATURES, "imagenet")
 
     @property
     def room_type(self) -> str | None:

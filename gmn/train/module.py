@@ -64,6 +64,7 @@ class NavigationModule(L.LightningModule):
         self.env_steps = 0
         self.updates = 0
         self.collector: RolloutCollector | None = None
+        self.feature_source: dict | None = None  # of the training data, set in setup("fit")
         self.recent: deque[dict] = deque(maxlen=200)
         self._replay: deque = deque(maxlen=algo.dagger_buffer)  # dagger: past (rollout, returns)
         self._t_last = None
@@ -124,9 +125,12 @@ class NavigationModule(L.LightningModule):
                              f"`gmn data synth --out {self.env_cfg.data_dir}`, set env.synth_scenes_per_type, "
                              "or point it at the offline data")
         if stage == "fit":  # a missing HDF5 entry is named now, not when a rollout first reaches that state
-            from gmn.envs.check import check_scenes
+            from gmn.envs.check import check_scenes, data_feature_source
 
             check_scenes(self.env_cfg.data_dir, ("train", "val"), self.config.vocabulary, self.env_cfg.room_types)
+            # What the features are, so `gmn export` can rebuild the same perception (docs/export.md).
+            self.feature_source = data_feature_source(self.env_cfg.data_dir, ("train", "val"), self.config.vocabulary,
+                                                      self.env_cfg.room_types)
 
     def on_fit_start(self) -> None:
         if self.algo.init_weights and self.env_steps == 0:  # a fresh fine-tune, not a resume
@@ -303,6 +307,7 @@ class NavigationModule(L.LightningModule):
             "model_config": asdict(self.config),
             "algo": asdict(self.algo), "env": asdict(self.env_cfg), "evaluation": asdict(self.eval_cfg),
             "env_steps": self.env_steps, "updates": self.updates,
+            "feature_source": self.feature_source,  # None: not known (not fitted here)
             # Only tensors and plain Python types, so Lightning's weights_only loading accepts the file.
             "rng": {"torch": torch.get_rng_state(), "numpy": _numpy_rng_to_plain(np.random.get_state()),
                     "python": random.getstate(),
@@ -316,6 +321,8 @@ class NavigationModule(L.LightningModule):
         if meta.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
             raise ValueError(f"checkpoint schema_version={meta.get('schema_version')!r}: this gmn reads {CHECKPOINT_SCHEMA_VERSION}")
         self.env_steps, self.updates = int(meta["env_steps"]), int(meta["updates"])
+        if self.feature_source is None:  # setup("fit") reads the data itself; a test or validate run does not
+            self.feature_source = meta.get("feature_source")
         rng = meta["rng"]
         torch.set_rng_state(rng["torch"])
         np.random.set_state(_numpy_rng_from_plain(rng["numpy"]))

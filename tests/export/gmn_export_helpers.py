@@ -23,7 +23,13 @@ def tiny_config(mode: str = "stream", **kw) -> ModelConfig:
     return ModelConfig(**base)
 
 
-def save_checkpoint(path: Path, config: ModelConfig, seed: int = 0, done_bias: float = 0.0) -> Path:
+# What the tiny checkpoints say they were trained on: DETR features and the seed-0 random backbone,
+# so exports with a DETR detector (or none) and the default ResNet match it.
+DETR_SEED0 = {"det_features": "detr-decoder", "resnet": "random-seed-0", "roi_seed": None}
+
+
+def save_checkpoint(path: Path, config: ModelConfig, seed: int = 0, done_bias: float = 0.0,
+                    feature_source: dict | None = DETR_SEED0) -> Path:
     """A checkpoint in the Lightning module's format (policy.<k> keys, gmn section).
 
     ``done_bias`` is added to the Done logit (negative: episodes run longer in sim tests)."""
@@ -35,7 +41,8 @@ def save_checkpoint(path: Path, config: ModelConfig, seed: int = 0, done_bias: f
         policy.actor.weight.mul_(30.0)  # spread the logits: greedy actions then change with the input
         policy.actor.bias[config.num_actions - 1] += done_bias
     ckpt = {"state_dict": {f"policy.{k}": v for k, v in policy.state_dict().items()},
-            "gmn": {"schema_version": 1, "model_config": asdict(config), "env_steps": 0}}
+            "gmn": {"schema_version": 1, "model_config": asdict(config), "env_steps": 0,
+                    "feature_source": feature_source}}
     torch.save(ckpt, path)
     return path
 

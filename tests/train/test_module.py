@@ -39,6 +39,8 @@ def test_fit_then_resume_continues_counters(tiny_data, tmp_path):
     assert ckpt["gmn"]["schema_version"] == 1
     assert ckpt["gmn"]["env_steps"] == 64
     assert ckpt["gmn"]["model_config"]["d_model"] == 16
+    # the training data's feature source travels with the checkpoint (a generated benchmark scene)
+    assert ckpt["gmn"]["feature_source"] == {"det_features": "roi-resnet18", "resnet": "random-seed-0", "roi_seed": 0}
     opt_steps = max(s["step"] for s in ckpt["optimizer_states"][0]["state"].values())
 
     cli2 = lightning_main(["fit", *debug_args(tiny_data, run1, "--model.algo.total_env_steps", "128"),

@@ -44,6 +44,7 @@ class Perception(nn.Module):
 
     def __init__(self, seed: int = 0):
         super().__init__()
+        self.seed = int(seed)  # seeds the random backbone (when no ImageNet weights) and the ROI projection
         net, self.weights_tag = build_resnet18(seed)
         self.stem = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3)
         self.layer4 = net.layer4

@@ -35,6 +35,7 @@ from networkx.readwrite import json_graph
 from tqdm import tqdm
 
 from gmn.data.vocabulary import ROOM_TYPE_OFFSETS, load_vocabulary
+from gmn.observation import ROI_FEATURES, feature_source
 from gmn.envs.synth.detector import VISIBILITY_DISTANCE, detect, visible_objects
 from gmn.envs.synth.features import Perception, resolve_precision
 from gmn.envs.synth.grid import ROTATIONS, parse_state_key, reachable_points, state_graph
@@ -254,6 +255,7 @@ def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, percept
         "scene": name, "room_type": room_type, "seed": seed, "generator": _generator_version(),
         "vocabulary": vocab.name, "resnet_weights": perception.weights_tag,
         "resnet_precision": "bf16" if autocast_dtype == torch.bfloat16 else "fp32",
+        "feature_source": feature_source(ROI_FEATURES, perception.weights_tag, perception.seed),
         "camera": {"height": CAMERA_HEIGHT, "fov": FOV_DEG, "image_size": IMAGE_SIZE, "rotations": list(ROTATIONS),
                    "horizons": [0, 30], "grid_size": GRID, "visibility_distance": VISIBILITY_DISTANCE},
         "room": {"bounds": list(scene.bounds), "notch": list(scene.notch) if scene.notch else None,
