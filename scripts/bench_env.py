@@ -1,18 +1,18 @@
-"""Environment throughput of gmn/ObjectNav-v0: steps/s and resets/s of one env, random actions.
+"""Env steps/s of one gmn/ObjectNav-v0 env with random actions (no policy), per observation source.
 
-    .venv/bin/python scripts/bench_env.py --data_dir data/quickstart --split train
-    .venv/bin/python scripts/bench_env.py            # the tests' tiny hand-built scene, in a temp dir
+    python scripts/bench_env.py --data_dir data/quickstart [--steps 3000] [--rounds 5]
 
-Reports the env alone (HDF5 reads + detection post-processing + bookkeeping), not the policy.
+``memory`` reads each scene's observation table once per process (the training default); ``hdf5``
+reads every observation from the scene's HDF5 files. Rounds of both alternate; medians are printed
+with the load average (docs/training.md, *Throughput*).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-import tempfile
+import os
+import statistics
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -20,45 +20,38 @@ import numpy as np
 import gmn  # noqa: F401  (registers gmn/ObjectNav-v0)
 
 
-def bench(data_dir: str, split: str, steps: int, seed: int) -> dict:
-    env = gym.make("gmn/ObjectNav-v0", data_dir=data_dir, split=split, disable_env_checker=True)
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    env.step(0)  # open the files before timing
-    t0 = time.perf_counter()
-    episodes = 0
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(int(rng.integers(6)))
-        if term or trunc:
-            env.reset()
-            episodes += 1
-    step_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    n_resets = max(1, steps // 10)
-    for i in range(n_resets):
-        env.reset(seed=seed + i)
-    reset_s = time.perf_counter() - t0
-    env.close()
-    return {"steps_per_s": steps / step_s, "resets_per_s": n_resets / reset_s, "episodes": episodes}
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data_dir", default=None, help="offline data root; default: the tests' tiny scene")
+    p.add_argument("--data_dir", default="data/quickstart")
     p.add_argument("--split", default="train")
-    p.add_argument("--steps", type=int, default=5000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--rounds", type=int, default=5)
     args = p.parse_args()
-    data_dir = args.data_dir
-    if data_dir is None:
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "envs"))
-        from tiny_scene import KITCHEN_VISIBILITY, write_scene
+    envs = {src: gym.make("gmn:gmn/ObjectNav-v0", data_dir=args.data_dir, split=args.split, max_steps=30,
+                          obs_source=src, disable_env_checker=True) for src in ("memory", "hdf5")}
+    rng = np.random.default_rng(0)
 
-        data_dir = tempfile.mkdtemp(prefix="gmn_bench_env_")
-        write_scene(Path(data_dir), "FloorPlan1", KITCHEN_VISIBILITY)
-    r = bench(data_dir, args.split, args.steps, args.seed)
-    print(f"data_dir={data_dir} split={args.split}: {r['steps_per_s']:.0f} steps/s, "
-          f"{r['resets_per_s']:.0f} resets/s ({args.steps} random steps, {r['episodes']} episodes)")
+    def run(env, n: int) -> float:
+        t = time.perf_counter()
+        for _ in range(n):
+            _, _, term, trunc, _ = env.step(int(rng.integers(5)))
+            if term or trunc:
+                env.reset()
+        return n / (time.perf_counter() - t)
+
+    for env in envs.values():
+        env.reset(seed=0)
+        run(env, args.steps)  # warm-up: every scene's graph, distances and (memory) table loaded
+    load0 = os.getloadavg()
+    rates = {src: [run(env, args.steps) for _ in range(1)] for src, env in envs.items()}
+    for _ in range(args.rounds - 1):
+        for src, env in envs.items():
+            rates[src].append(run(env, args.steps))
+    print(f"# one env, random actions, {args.steps} steps x {args.rounds} rounds; load average before "
+          f"{'/'.join(f'{x:.1f}' for x in load0)}, after {'/'.join(f'{x:.1f}' for x in os.getloadavg())}\n")
+    print("| obs_source | env steps/s (median) |\n|---|---|")
+    for src, r in rates.items():
+        print(f"| {src} | {statistics.median(r):,.0f} |")
 
 
 if __name__ == "__main__":
