@@ -13,6 +13,11 @@ largest read of a memory-bound step, 4× smaller as int8 (docs/export.md) — an
 every ``MatMul`` / ``Gemm``. Not exact: the export then checks the int8 model
 against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many
 greedy actions agree.
+
+``quantize_detector="int8"`` (opt-in) runs the same ``quantize_dynamic`` on detector.onnx, for its
+``MatMul`` / ``Gemm`` (the transformer and the heads); the ResNet-50 convolutions stay float32:
+onnxruntime's dynamic ``ConvInteger`` was measured 4× *slower* than the float ``Conv`` (docs/export.md).
+Its check is detection agreement with the float32 PyTorch detector (``DETECTOR_INT8_MIN_*``).
 """
 
 from __future__ import annotations
@@ -44,6 +49,12 @@ OBSERVATION_SOURCES = {"resnet": "resnet:feature_map", "det_features": "detector
                        "det_boxes": "detector:det_boxes", "det_scores": "detector:det_scores",
                        "target": "runtime: vocabulary index of --target"}
 """Where the robot gets each observation input: ``<perception model>:<its output>``, or the runtime."""
+QUANTIZE_DETECTOR = {"int8": ["MatMul", "Gemm"]}
+"""What ``quantize_detector`` accepts and the ONNX ops of detector.onnx it turns int8 (dynamic)."""
+DETECTOR_INT8_MIN_AGREEMENT, DETECTOR_INT8_MIN_COSINE = 0.9, 0.9
+"""An int8 detector must agree with the float32 PyTorch detector on at least this fraction of the
+(image, category) detected / not-detected decisions, with mean feature cosine at least this (over
+categories both detect), on the verification images."""
 QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 5e-2
 """Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
 per step, for logits and values (measured: see docs/export.md)."""
@@ -154,6 +165,25 @@ def quantize_policy(path: Path, quantize: str) -> dict:
             "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
 
 
+def quantize_detector_model(path: Path, quantize_detector: str) -> dict:
+    """Rewrite ``path`` (detector.onnx) with int8 weights for the ops ``QUANTIZE_DETECTOR[quantize_detector]``
+    (as ``quantize_policy``), atomically; returns the sidecar record."""
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    ops = QUANTIZE_DETECTOR[quantize_detector]
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
+    os.close(fd)
+    try:
+        quantize_dynamic(str(path), tmp, op_types_to_quantize=ops, weight_type=QuantType.QInt8, per_channel=True)
+        publish(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": list(ops),
+            "weights": "int8, per output channel", "activations": "uint8, dynamic (per call)",
+            "kept_float32": "Conv (the backbone): onnxruntime's dynamic ConvInteger is slower than its float Conv"}
+
+
 def export_resnet(out_dir: Path, weights: Optional[str], seed: int, roi_nodes: Optional[int] = None) -> tuple[Path, nn.Module]:
     """resnet18.onnx: image → feature_map; with ``roi_nodes`` N (a policy trained on the built-in
     benchmark) also det_boxes (B, N, 4), det_scores (B, N) → det_features (B, N, 256), the benchmark's
@@ -204,7 +234,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: Optional[int] = None, verify: bool = True,
            verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None,
-           allow_feature_mismatch: bool = False) -> dict:
+           allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8"]] = None) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -229,10 +259,17 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         allow_feature_mismatch: export even when the perception would not produce the features the
             policy was trained on (checkpoint ``feature_source``); recorded in the sidecar
             (``features.override``), which ``gmn-edge`` otherwise refuses (docs/export.md, "Feature source").
+        quantize_detector: None (float32 detector.onnx) or 'int8' (int8 weights of its matrix
+            products; the backbone convolutions stay float32); checked by detection agreement with the
+            float32 PyTorch detector (``DETECTOR_INT8_MIN_AGREEMENT`` / ``_COSINE``), recorded in the sidecar.
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
     _check_arguments(ckpt, quantize)
+    if quantize_detector is not None and quantize_detector not in QUANTIZE_DETECTOR:
+        raise ValueError(f"quantize_detector={quantize_detector!r}: expected None or one of {list(QUANTIZE_DETECTOR)}")
+    if quantize_detector is not None and detector is None:
+        raise ValueError(f"quantize_detector={quantize_detector!r} needs a detector (--detector PATH)")
     final_dir = Path(os.path.realpath(out))  # a symlinked folder: its target is replaced
     check_out_folder(final_dir)
     final_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -241,7 +278,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     out_dir = _staging_folder(final_dir)
     try:
         sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
-                               resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch)
+                               resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
+                               quantize_detector)
         swap_into_place(out_dir, final_dir)
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
@@ -318,7 +356,8 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
-                 resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch=False) -> dict:
+                 resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch=False,
+                 quantize_detector=None) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 
@@ -335,7 +374,7 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
                                                 policy.num_nodes if roi else None)
     if detector is not None:
         written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
-                                                    score_threshold, verify)
+                                                    score_threshold, verify, quantize_detector)
     features = _check_feature_source(ckpt, trained, written, roi, seed, allow_feature_mismatch)
     if roi:  # the benchmark's ROI features come out of resnet18.onnx, from the detector's boxes
         observation = [dict(o, source="resnet:det_features") if o["name"] == "det_features" else o for o in observation]
@@ -447,16 +486,28 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
 
 
 def _export_detector_step(out_dir: Path, detector: str, categories, label_map: str, detector_size,
-                          score_threshold: float, verify: bool) -> _Written:
-    """detector.onnx (its entry records the resolved label map), verified if ``verify``."""
+                          score_threshold: float, verify: bool, quantize_detector: Optional[str] = None) -> _Written:
+    """detector.onnx (its entry records the resolved label map; int8 if ``quantize_detector``),
+    verified if ``verify``: float32 to 1e-3 of the output scale, int8 by detection agreement."""
     size = (int(detector_size[0]), int(detector_size[1]))
     path, module, mapping = export_detector(out_dir, detector, categories, label_map, size, score_threshold)
-    entry = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold)
+    quantization = quantize_detector_model(path, quantize_detector) if quantize_detector is not None else None
+    entry = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold,
+                        quantization=quantization)
     v = None
-    if verify:
+    if verify and quantize_detector is None:
         from gmn.export.verify import verify_image_model
 
         v = verify_image_model(module, str(path), size)
+    elif verify:
+        from gmn.export.verify import verify_detector_agreement
+
+        v = verify_detector_agreement(module, str(path), size, min_agreement=DETECTOR_INT8_MIN_AGREEMENT,
+                                      min_cosine=DETECTOR_INT8_MIN_COSINE)
+        print(f"gmn export: detector (int8 {quantize_detector}) agrees with float32 PyTorch on "
+              f"{v['decisions_agree']:.1%} of detected/not-detected decisions over {v['images']} images (box IoU "
+              f"{v['mean_box_iou']}, feature cosine {v['mean_feature_cosine']}, max |score diff| "
+              f"{v['max_abs_score_diff']:.2e})")
     return _Written(entry, _image_preprocessing(size), v)
 
 

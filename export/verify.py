@@ -158,3 +158,62 @@ def verify_roi_model(module: torch.nn.Module, onnx_path: str, image_shape: tuple
             if not rel <= atol:
                 raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of paired xyxy boxes (..., 4) → (...)."""
+    lo, hi = np.maximum(a[..., :2], b[..., :2]), np.minimum(a[..., 2:], b[..., 2:])
+    inter = np.prod(np.clip(hi - lo, 0, None), -1)
+    area = lambda x: np.prod(np.clip(x[..., 2:] - x[..., :2], 0, None), -1)  # noqa: E731
+    return inter / np.maximum(area(a) + area(b) - inter, 1e-12)
+
+
+def detection_agreement(ref: tuple, got: tuple) -> dict:
+    """How far detector outputs ``got`` are from the reference ``ref``, each (det_features (B, N, 256),
+    det_boxes (B, N, 4), det_scores (B, N)), as the policy sees them: a category is detected where its
+    score is > 0 (the detector zeroes those below its threshold). Returns the fraction of (image,
+    category) detected / not-detected decisions that agree, the mean box IoU and mean feature cosine
+    over categories both detect (None where none is), their count, and the max |score difference|."""
+    rf, rb, rs = (np.asarray(x, np.float64) for x in ref)
+    gf, gb, gs = (np.asarray(x, np.float64) for x in got)
+    rdet, gdet = rs > 0, gs > 0  # (B, N)
+    both = rdet & gdet
+    cos = (rf * gf).sum(-1) / np.maximum(np.linalg.norm(rf, axis=-1) * np.linalg.norm(gf, axis=-1), 1e-12)  # (B, N)
+    return {"decisions": int(rdet.size), "decisions_agree": float((rdet == gdet).mean()),
+            "detected_ref": int(rdet.sum()), "detected_both": int(both.sum()),
+            "mean_box_iou": float(box_iou(rb, gb)[both].mean()) if both.any() else None,
+            "mean_feature_cosine": float(cos[both].mean()) if both.any() else None,
+            "max_abs_score_diff": float(np.abs(rs - gs).max())}
+
+
+@torch.no_grad()
+def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_shape: tuple[int, int],
+                              batch_sizes=(1, 2), rounds: int = 4, min_agreement: float = 0.9,
+                              min_cosine: float = 0.9, seed: int = 0) -> dict:
+    """An inexact (int8) detector against the float32 PyTorch one on ``rounds`` random uint8 images
+    per batch size: ``detection_agreement`` over all of them; ParityError when the decisions agree on
+    less than ``min_agreement``, the mean feature cosine is below ``min_cosine``, a shape differs or
+    an output is not finite."""
+    session = make_session(onnx_path)
+    rng = np.random.default_rng(seed)
+    refs, gots = [], []
+    for batch in batch_sizes:
+        for _ in range(rounds):
+            image = rng.integers(0, 256, (batch, *image_shape, 3), dtype=np.uint8)  # (B, H, W, 3)
+            ref = [r.numpy() for r in module(torch.from_numpy(image))]
+            got = session.run(None, {session.get_inputs()[0].name: image})
+            for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
+                if g.shape != r.shape or not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
+                    raise ParityError(f"{onnx_path}: {name} at batch {batch}: shape {g.shape} vs PyTorch {r.shape}, "
+                                      "or not finite")
+            refs.append(ref)
+            gots.append(got)
+    cat = lambda xs, i: np.concatenate([x[i] for x in xs])  # noqa: E731
+    a = detection_agreement(tuple(cat(refs, i) for i in range(3)), tuple(cat(gots, i) for i in range(3)))
+    cosine = a["mean_feature_cosine"]
+    if not (a["decisions_agree"] >= min_agreement and (cosine is None or cosine >= min_cosine)):
+        raise ParityError(f"{onnx_path}: int8 detector vs float32 PyTorch: detected/not-detected decisions agree on "
+                          f"{a['decisions_agree']:.1%} (need {min_agreement:.0%}), mean feature cosine {cosine} "
+                          f"(need {min_cosine})")
+    return {"batch_sizes": list(batch_sizes), "images": sum(len(r[2]) for r in refs), **a,
+            "min_agreement": min_agreement, "min_cosine": min_cosine}
