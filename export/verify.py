@@ -8,7 +8,8 @@ side feeds its *own* state outputs back (as the robot does), so drift would accu
 unless every ONNX argmax equals PyTorch's and logits and values agree within ``atol``; for an
 int8 export (``exact_actions=False``) only the tolerance is enforced and the greedy-action
 agreement is counted and reported. Any non-finite output, PyTorch's or ONNX's, fails the check
-(a difference of NaN compares as "within tolerance" otherwise).
+(a difference of NaN compares as "within tolerance" otherwise). An int8 detector is checked by
+``verify_detector_agreement``: its detections against the float32 PyTorch detector's.
 """
 
 from __future__ import annotations
