@@ -122,17 +122,25 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
         ref = module(torch.from_numpy(image))
         ref = ref if isinstance(ref, tuple) else (ref,)
         got = session.run(None, {session.get_inputs()[0].name: image})
-        for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
-            r = r.numpy()
-            if g.shape != r.shape:
-                raise ParityError(f"{onnx_path}: {name} at batch {batch} has shape {g.shape}, PyTorch {r.shape}")
-            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
-                raise ParityError(f"{onnx_path}: {name} at batch {batch} is not finite (PyTorch or ONNX)")
-            rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
-            worst = max(worst, rel)
-            if not rel <= atol:
-                raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
+        worst = max(worst, _check_outputs(onnx_path, session, ref, got, batch, atol))
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
+
+
+def _check_outputs(onnx_path: str, session, ref, got, batch: int, atol: float) -> float:
+    """ParityError unless every ONNX output matches PyTorch's (shape, finite, max |diff| / scale
+    within ``atol``); returns the worst relative difference."""
+    worst = 0.0
+    for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
+        r = r.numpy()
+        if g.shape != r.shape:
+            raise ParityError(f"{onnx_path}: {name} at batch {batch} has shape {g.shape}, PyTorch {r.shape}")
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
+            raise ParityError(f"{onnx_path}: {name} at batch {batch} is not finite (PyTorch or ONNX)")
+        rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
+        worst = max(worst, rel)
+        if not rel <= atol:
+            raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
+    return worst
 
 
 def verify_roi_model(module: torch.nn.Module, onnx_path: str, image_shape: tuple[int, int], num_nodes: int,
@@ -150,14 +158,7 @@ def verify_roi_model(module: torch.nn.Module, onnx_path: str, image_shape: tuple
         with torch.no_grad():
             ref = module(torch.from_numpy(image), torch.from_numpy(boxes), torch.from_numpy(scores))
         got = session.run(None, {"image": image, "det_boxes": boxes, "det_scores": scores})
-        for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
-            r = r.numpy()
-            if g.shape != r.shape or not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
-                raise ParityError(f"{onnx_path}: {name} at batch {batch}: shape {g.shape} vs PyTorch {r.shape}, or not finite")
-            rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
-            worst = max(worst, rel)
-            if not rel <= atol:
-                raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
+        worst = max(worst, _check_outputs(onnx_path, session, ref, got, batch, atol))
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
 
 
