@@ -34,7 +34,8 @@ import torch
 from torch import nn
 
 from gmn.export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, onnx_io, publish, write_sidecar
-from gmn.observation import ACTIONS, DETR_FEATURES, DONE, OBS_KEYS, ROI_FEATURES, observation_spec
+from gmn.observation import ACTIONS, DETR_FEATURES, DONE, OBS_KEYS, ROI_FEATURES, backbone_seed, observation_spec
+from gmn_edge.sidecar import feature_mismatch
 from gmn.models.state import PolicyState, state_spec
 
 POLICY_FILE = "policy.onnx"
@@ -397,8 +398,7 @@ def _resnet_seed(resnet_seed: Optional[int], trained: Optional[dict]) -> int:
         return 0
     if trained.get("roi_seed") is not None:
         return int(trained["roi_seed"])
-    tag = str(trained.get("resnet", ""))
-    return int(tag.rsplit("-", 1)[1]) if tag.startswith("random-seed-") else 0
+    return backbone_seed(str(trained.get("resnet", "")))
 
 
 def _check_feature_source(ckpt: str, trained: Optional[dict], written: dict, roi: bool, seed: int,
@@ -416,7 +416,7 @@ def _check_feature_source(ckpt: str, trained: Optional[dict], written: dict, roi
         warnings.warn(f"ckpt={ckpt!r} records no feature_source (trained before gmn recorded it): the export "
                       "cannot check that its perception produces the features the policy was trained on")
         return {"trained": None, "exported": exported, "override": False}
-    differ = [k for k, v in exported.items() if v is not None and trained.get(k) != v]
+    differ = feature_mismatch(trained, exported)
     if differ and not allow:
         raise ValueError(
             f"ckpt={ckpt!r}: the policy was trained on features {trained}, but this export's perception would "

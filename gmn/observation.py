@@ -49,6 +49,11 @@ def feature_source(det_features: str, resnet: str, roi_seed: int | None = None) 
             "roi_seed": int(roi_seed) if det_features == ROI_FEATURES else None}
 
 
+def backbone_seed(resnet: str) -> int:
+    """The seed in a ``random-seed-<s>`` weights tag; 0 for any other tag (ImageNet, a file)."""
+    return int(resnet.rsplit("-", 1)[1]) if resnet.startswith("random-seed-") else 0
+
+
 def observation_spec(num_categories: int) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """Name -> (shape, dtype) of one unbatched observation, in ``OBS_KEYS`` order: the one
     definition the envs' spaces, the policy's input check and the export read."""

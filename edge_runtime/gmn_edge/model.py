@@ -22,7 +22,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from gmn_edge.faults import CameraFault, ModelMismatch
-from gmn_edge.sidecar import READABLE_SCHEMAS, SIDECAR_NAME, observation_inputs, sha256_file
+from gmn_edge.sidecar import READABLE_SCHEMAS, SIDECAR_NAME, feature_mismatch, observation_inputs, sha256_file
 
 PERCEPTION_KEYS = ("resnet", "det_features", "det_boxes", "det_scores")
 """The observation arrays ``perceive`` computes from a frame (the loop adds ``target``)."""
@@ -208,7 +208,7 @@ class EdgeModel:
                      "(an older export or checkpoint): the perception cannot be checked against it")
             return
         trained, exported = features["trained"], features.get("exported") or {}
-        differ = sorted(k for k, v in exported.items() if v is not None and trained.get(k) != v)
+        differ = feature_mismatch(trained, exported)
         if differ and not features.get("override"):
             raise ModelMismatch(f"{self.model_dir}: the policy was trained on features {trained}, the exported "
                                 f"perception produces {exported} (different: {differ}); re-export with the "

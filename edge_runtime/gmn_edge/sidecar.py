@@ -38,3 +38,9 @@ def observation_inputs(sidecar: dict) -> list[dict]:
         return [{**io, "source": observation[io["name"]]} for io in sidecar["models"]["policy"]["inputs"]
                 if io["name"] in observation]
     return list(observation)
+
+
+def feature_mismatch(trained: dict, exported: dict) -> list[str]:
+    """The feature-source fields (sidecar ``features``) where the exported perception differs from
+    what the policy was trained on; a field the export does not produce (None) is not compared."""
+    return sorted(k for k, v in exported.items() if v is not None and trained.get(k) != v)

@@ -33,7 +33,8 @@ import numpy as np
 
 from gmn.data.vocabulary import Vocabulary, load_vocabulary
 from gmn.data.scenes import floorplan_room_type, room_type_from_name
-from gmn.observation import ACTIONS, DET_FEATURE_DIM, DETR_FEATURES, RESNET_SHAPE, ROI_FEATURES, feature_source
+from gmn.observation import (ACTIONS, DET_FEATURE_DIM, DETR_FEATURES, RESNET_SHAPE, ROI_FEATURES, backbone_seed,
+                             feature_source)
 
 GRID_FILE = "grid.json"
 GRAPH_FILE = "graph.json"
@@ -722,8 +723,7 @@ class OfflineScene:
                 raise SceneFormatError(self.name, METADATA_FILE, f"feature_source: {e}") from None
         if str(meta.get("generator", "")).startswith("gmn-synth"):
             tag = str(meta.get("resnet_weights", "random-seed-0"))
-            seed = int(tag.rsplit("-", 1)[1]) if tag.startswith("random-seed-") else 0
-            return feature_source(ROI_FEATURES, tag, seed)
+            return feature_source(ROI_FEATURES, tag, backbone_seed(tag))
         return feature_source(DETR_FEATURES, "imagenet")
 
     @property
