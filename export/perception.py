@@ -82,29 +82,21 @@ class ResNetRoiFeatures(nn.Module):
         super().__init__()
         from gmn.envs.synth.features import Perception
 
-        p = Perception(seed)
-        self.weights_tag, self.seed = p.weights_tag, p.seed
-        self.stem, self.layer4 = p.stem, p.layer4
-        self.register_buffer("projection", p.projection.clone())
+        self.perception = Perception(seed)  # the generator's own trunk, ROI head and projection
+        self.weights_tag, self.seed = self.perception.weights_tag, self.perception.seed
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1) * 255.0)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1) * 255.0)
         self.eval()
 
     def forward(self, image: Tensor, det_boxes: Tensor, det_scores: Tensor) -> tuple[Tensor, Tensor]:
-        from torchvision.ops import roi_align
-
-        x = image.permute(0, 3, 1, 2).float()  # (B, 3, 224, 224), 0..255
-        c4 = self.stem((x - self.mean) / self.std)  # (B, 256, 14, 14)
-        c5 = self.layer4(c4)  # (B, 512, 7, 7)
+        x = image.permute(0, 3, 1, 2).float()  # (B, 3, 224, 224), 0..255; the robot resized it
+        c4 = self.perception.stem((x - self.mean) / self.std)  # (B, 256, 14, 14)
+        c5 = self.perception.layer4(c4)  # (B, 512, 7, 7)
         b, n = det_boxes.shape[0], det_boxes.shape[1]
         index = torch.arange(b, dtype=det_boxes.dtype).repeat_interleave(n).unsqueeze(-1)  # (B·N, 1)
-        rois = torch.cat([index, det_boxes.reshape(b * n, 4)], -1)  # (B·N, 5); boxes in [0, 1]
-        # Boxes in units of each map's cells, as the generator's pixel boxes × (map side / image side).
-        r4 = roi_align(c4, rois * torch.tensor([1.0, 14, 14, 14, 14]), output_size=2, spatial_scale=1.0,
-                       sampling_ratio=2, aligned=True)  # (B·N, 256, 2, 2)
-        r5 = roi_align(c5, rois * torch.tensor([1.0, 7, 7, 7, 7]), output_size=1, spatial_scale=1.0,
-                       sampling_ratio=2, aligned=True)  # (B·N, 512, 1, 1)
-        feats = torch.cat([r4.flatten(1), r5.flatten(1)], 1) @ self.projection  # (B·N, 256)
+        side = float(RESNET_INPUT[0])
+        rois = torch.cat([index, det_boxes.reshape(b * n, 4) * side], -1)  # (B·N, 5), boxes in 224² pixels
+        feats = self.perception.roi_features(c5, c4, rois, side)  # (B·N, 256), as the generator computes them
         keep = (det_scores > 0).to(feats.dtype).reshape(b * n, 1)
         return c5, (feats * keep).reshape(b, n, -1)
 
