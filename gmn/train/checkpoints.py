@@ -42,7 +42,10 @@ def run_info(trainer: L.Trainer) -> dict[str, Any]:
     """What a resume needs to continue this run's folder and logs."""
     loggers = []
     for lg in trainer.loggers:
-        entry = {"class": type(lg).__name__, "name": lg.name, "version": lg.version}
+        # The configured class: a resumed run's ResumedCSVLogger is the YAML's CSVLogger, so the next
+        # resume matches it again (recording the subclass sent a second resume to a new version_N).
+        kind = "CSVLogger" if type(lg).__name__ == "ResumedCSVLogger" else type(lg).__name__
+        entry = {"class": kind, "name": lg.name, "version": lg.version}
         if type(lg).__name__ == "WandbLogger":
             entry["id"] = lg.version  # the W&B run id
         loggers.append(entry)

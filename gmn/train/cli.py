@@ -160,7 +160,8 @@ class GmnCLI(LightningCLI):
         saved = list(run.get("loggers") or [])
         out = []
         for lg in loggers:
-            match = next((s for s in saved if s["class"] == type(lg).__name__ and s.get("name") == lg.name), None)
+            match = next((s for s in saved if _logger_kind(s["class"]) == _logger_kind(type(lg).__name__)
+                          and s.get("name") == lg.name), None)
             if match is None:
                 out.append(lg)
                 continue
@@ -177,6 +178,12 @@ class GmnCLI(LightningCLI):
         if self._resume and run.get("log_dir"):
             print(f"gmn fit: resuming at env step {meta.get('env_steps')} in {run['log_dir']}", file=sys.stderr)
         return out[0] if single else out
+
+
+def _logger_kind(class_name: str) -> str:
+    """A logger class as the config names it (checkpoints written by a resumed run before the
+    fix recorded ``ResumedCSVLogger``, the YAML says ``CSVLogger``)."""
+    return "CSVLogger" if class_name == "ResumedCSVLogger" else class_name
 
 
 def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:

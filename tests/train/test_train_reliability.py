@@ -69,6 +69,15 @@ def test_resume_continues_the_same_run_folder_and_csv(tiny_data, tmp_path):
         train_steps = [float(r["env_steps"]) for r in csv.DictReader(f) if r.get("train/loss")]
     assert train_steps == [16.0, 32.0, 48.0, 64.0]
     assert cli2.trainer.checkpoint_callback.best_model_score is not None  # best tracking carried over
+    # A second resume (from the resumed run's own last.ckpt) stays in the same folder too.
+    cli3 = lightning_main(["fit", *csv_args(tiny_data, tmp_path, "--model.algo.total_env_steps", "80", *val),
+                           "--ckpt_path", str(ckpts / "last.ckpt")])
+    assert Path(cli3.trainer.log_dir) == version
+    assert sorted(p.name for p in (tmp_path / "csv").iterdir()) == [version.name]
+    assert _ckpt_meta(ckpts / "last.ckpt")["env_steps"] == 80
+    with open(version / "metrics.csv", newline="") as f:
+        train_steps = [float(r["env_steps"]) for r in csv.DictReader(f) if r.get("train/loss")]
+    assert train_steps == [16.0, 32.0, 48.0, 64.0, 80.0]
 
 
 def _progress(path: Path) -> list[tuple[int, int]]:
