@@ -66,7 +66,10 @@ def main(argv: list[str] | None = None) -> None:
 
         ap = argparse.ArgumentParser(prog="gmn quickstart", description=(quickstart.__doc__ or "").split("\n")[0])
         ap.add_argument("--config", default="configs/quickstart.yaml", help="the LightningCLI YAML to run")
-        quickstart(ap.parse_args(rest).config)
+        ap.add_argument("--finetune", default=None,
+                        help="a second YAML trained from the first run's best checkpoint (algo.init_weights), then tested")
+        a = ap.parse_args(rest)
+        quickstart(a.config, a.finetune)
         return
     if isinstance(target, dict):
         if not rest or rest[0] not in target:

@@ -29,31 +29,46 @@ def _learning_curve(metrics_csv: Path, points: int = 8) -> list[tuple[int, float
     return [rows[i] for i in idx]
 
 
-def quickstart(config: str = "configs/quickstart.yaml") -> dict:
+def _fit(args: list[str]) -> tuple[str, Path]:
+    """``gmn fit`` with ``args``; returns (best checkpoint by val/SR, else last; the run folder)."""
+    from gmn.train.cli import lightning_main
+
+    trainer = lightning_main(["fit", *args]).trainer
+    best = trainer.checkpoint_callback.best_model_path or trainer.checkpoint_callback.last_model_path
+    if not best:
+        raise SystemExit(f"gmn quickstart: `gmn fit {' '.join(args)}` wrote no checkpoint")
+    return best, Path(trainer.log_dir)
+
+
+def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = None) -> dict:
     """Train on the built-in benchmark and print test SR/SPL beside the random, rule and oracle agents.
 
     Args:
         config: the LightningCLI YAML to run (its env.synth_scenes_per_type generates the scenes).
+        finetune: a second YAML (e.g. configs/quickstart_finetune.yaml) trained from the first run's
+            best checkpoint (``--model.algo.init_weights``); its best checkpoint is then tested.
     """
     from gmn.eval.run_results import format_results
+    from gmn.io import atomic_write_text
     from gmn.train.callbacks import LearningCurve
     from gmn.train.cli import lightning_main
 
-    if not Path(config).is_file():
-        raise SystemExit(f"gmn quickstart: config {config!r} not found (run from the repository root)")
+    for name in (config, finetune):
+        if name is not None and not Path(name).is_file():
+            raise SystemExit(f"gmn quickstart: config {name!r} not found (run from the repository root)")
     t0 = time.perf_counter()
-    cli = lightning_main(["fit", "--config", config])
+    best, run_dir = _fit(["--config", config])
+    tested = config
+    if finetune is not None:
+        print(f"\ngmn quickstart: fine-tuning {best} with {finetune}", flush=True)
+        best, run_dir = _fit(["--config", finetune, "--model.algo.init_weights", best])
+        tested = finetune
     t_fit = time.perf_counter() - t0
-    trainer = cli.trainer
-    best = trainer.checkpoint_callback.best_model_path or trainer.checkpoint_callback.last_model_path
-    if not best:
-        raise SystemExit("gmn quickstart: training wrote no checkpoint")
-    run_dir = Path(trainer.log_dir)
-    cli2 = lightning_main(["test", "--config", config, "--trainer.logger", "false"], run=False)
+    cli2 = lightning_main(["test", "--config", tested, "--trainer.logger", "false"], run=False)
     cli2.trainer.test(cli2.model, ckpt_path=best)
     results = json.loads((Path(cli2.trainer.default_root_dir) / "test_results.json").read_text())
     final = run_dir / "test_results.json"
-    final.write_text(json.dumps(results, indent=2))
+    atomic_write_text(final, json.dumps(results, indent=2))
     t_total = time.perf_counter() - t0
 
     print()

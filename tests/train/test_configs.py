@@ -180,11 +180,42 @@ def test_gmn_commands_pass_their_config_flag(monkeypatch, capsys):
     from gmn.cli import main
 
     seen = []
-    monkeypatch.setattr(gmn.quickstart, "quickstart", lambda config="configs/quickstart.yaml": seen.append(config))
+    monkeypatch.setattr(gmn.quickstart, "quickstart",
+                        lambda config="configs/quickstart.yaml", finetune=None: seen.append(config if finetune is None else (config, finetune)))
     main(["quickstart", "--config", "configs/other.yaml"])
     main(["quickstart", "--config=configs/third.yaml"])
     main(["quickstart"])
-    assert seen == ["configs/other.yaml", "configs/third.yaml", "configs/quickstart.yaml"]
+    main(["quickstart", "--finetune", "configs/ft.yaml"])
+    assert seen == ["configs/other.yaml", "configs/third.yaml", "configs/quickstart.yaml",
+                    ("configs/quickstart.yaml", "configs/ft.yaml")]
     main(["model-info", "--config", "configs/quickstart.yaml"])
     out = capsys.readouterr().out
     assert "configs/quickstart.yaml" in out and "stream, T=8" in out
+
+
+def test_quickstart_with_a_finetune_stage_tests_the_finetuned_checkpoint(tiny_data, tmp_path, capsys):
+    """``gmn quickstart --finetune F``: F trains from the first run's best checkpoint and F's best is tested."""
+    import yaml
+
+    from gmn.quickstart import quickstart
+
+    def write(name: str, algo: dict) -> str:
+        cfg = yaml.safe_load((CONFIGS / "debug.yaml").read_text())
+        run = tmp_path / name
+        cfg["trainer"].update(default_root_dir=str(run), enable_progress_bar=False)
+        cfg["trainer"]["logger"] = [{"class_path": "lightning.pytorch.loggers.CSVLogger",
+                                     "init_args": {"save_dir": str(run), "name": "csv"}}]
+        cfg["model"]["env"]["data_dir"] = str(tiny_data)
+        cfg["model"]["algo"].update(algo)
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        return str(path)
+
+    first = write("first", {"total_env_steps": 64})
+    second = write("second", {"algorithm": "ppo", "total_env_steps": 32, "init_weights": "set/by/quickstart.ckpt"})
+    results = quickstart(first, finetune=second)
+    out = capsys.readouterr().out
+    assert "fine-tuning" in out and str(tmp_path / "first") in out  # the first run's checkpoint is the start
+    assert str(tmp_path / "second") in results["checkpoint"]  # the fine-tune's checkpoint was tested
+    assert (Path(results["checkpoint"]).parents[1] / "test_results.json").is_file()
+    assert results["oracle"]["overall"]["ALL"]["SR"]["mean"] == 100.0
