@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gmn.data.vocabulary import load_vocabulary
-from gmn.envs.offline import OfflineScene
+from gmn.envs.offline import OfflineScene, shared_scene
 from gmn.data.scenes import SPLITS, list_scenes
 from gmn.io import atomic_write_text
 
@@ -66,7 +66,7 @@ def sample_episodes(
     vocab = load_vocabulary(vocabulary)
     by_room: dict[str, list[OfflineScene]] = defaultdict(list)
     for name in list_scenes(data_dir, split):
-        scene = OfflineScene(Path(data_dir) / name, vocab)
+        scene = shared_scene(Path(data_dir) / name, vocab)  # the envs that play them reuse the parse
         if candidate_targets(scene):
             by_room[scene.room_type or "unknown"].append(scene)
     if not by_room:

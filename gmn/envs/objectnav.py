@@ -26,7 +26,7 @@ from gymnasium import spaces
 
 from gmn.data.vocabulary import load_vocabulary
 from gmn.envs.episodes import candidate_starts, candidate_targets, load_episodes
-from gmn.envs.offline import MOVE_AHEAD, OfflineScene, parse_state_key
+from gmn.envs.offline import MOVE_AHEAD, OfflineScene, parse_state_key, shared_scene
 from gmn.data.scenes import SPLITS, list_scenes
 from gmn.observation import ACTIONS, DONE, observation_space
 
@@ -102,7 +102,7 @@ class ObjectNavEnv(gym.Env):
         names = list(scenes) if scenes is not None else list_scenes(self.data_dir, split)
         self.scenes: dict[str, OfflineScene] = {}
         for name in names:
-            scene = OfflineScene(self.data_dir / name, self.vocabulary)
+            scene = shared_scene(self.data_dir / name, self.vocabulary)  # parsed once per process
             if room_types is None or scene.room_type in room_types:
                 self.scenes[name] = scene
         if not self.scenes:

@@ -756,3 +756,25 @@ class OfflineScene:
             grid = self._json(GRID_FILE)
             if not isinstance(grid, list) or any(not isinstance(p, dict) or not {"x", "z"} <= set(p) for p in grid):
                 raise SceneFormatError(self.name, GRID_FILE, "expected a list of {x, y, z} points")
+
+
+_SHARED: dict[tuple, OfflineScene] = {}
+
+
+def shared_scene(scene_dir: str | os.PathLike, vocabulary: Vocabulary) -> OfflineScene:
+    """The process-wide :class:`OfflineScene` of ``scene_dir``: every env of a process (16 in a
+    training vector env, 8 per evaluation) parses a scene's graph and runs each target's BFS once,
+    not once per env, and repeated validations reuse them. Keyed by the resolved folder, the
+    vocabulary and graph.json's size and mtime, so a regenerated scene is read afresh."""
+    path = Path(scene_dir)
+    try:
+        st = (path / GRAPH_FILE).stat()
+        stamp = (st.st_size, st.st_mtime_ns)
+    except OSError:
+        stamp = None  # OfflineScene names what is missing
+    key = (str(path.resolve()), vocabulary.name, len(vocabulary), stamp)
+    scene = _SHARED.get(key)
+    if scene is None:
+        scene = OfflineScene(path, vocabulary)
+        _SHARED[key] = scene
+    return scene

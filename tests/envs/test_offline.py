@@ -16,6 +16,7 @@ from gmn.envs.offline import (
     best_per_category,
     format_state_key,
     parse_state_key,
+    shared_scene,
 )
 from gmn.data.scenes import floorplan_room_type, floorplan_split, list_scenes
 from gmn.observation import ACTIONS
@@ -233,3 +234,18 @@ def test_handles_opened_before_fork_are_not_reused(scene):
     p.join(timeout=30)
     assert stale and total == pytest.approx(expected)
     assert scene._h5_pid == __import__("os").getpid()  # the parent's handle is untouched
+
+
+def test_shared_scene_is_one_parse_per_process_and_notices_a_rewrite(scene_copy):
+    from gmn.data.vocabulary import load_vocabulary
+
+    vocab = load_vocabulary("ai2thor")
+    path = scene_copy()
+    a, b = shared_scene(path, vocab), shared_scene(path / ".." / path.name, vocab)
+    assert a is b  # the same folder, however spelt: one object, parsed once
+    d = a.distances("Fridge")
+    assert shared_scene(path, vocab).distances("Fridge") is d  # the BFS is shared too
+    graph = path / "graph.json"
+    graph.write_text(graph.read_text() + " ")  # a regenerated scene: size and mtime change
+    c = shared_scene(path, vocab)
+    assert c is not a and np.array_equal(c.distances("Fridge"), d)
