@@ -1,7 +1,8 @@
-# An RL fine-tune of the quickstart's DAgger policy: PPO on the success reward with the expert's
-# labels as an auxiliary loss, 100 k env steps (≈ 8 min on 2 cores), same data and model.
-#   gmn fit --config configs/quickstart_finetune.yaml [--model.algo.init_weights <the best-*.ckpt gmn quickstart printed>]
-# Measured (docs/training.md, "RL fine-tune"): test SR 74.3 -> 79.3 sampled, 78.0 -> 80.0 greedy, one run.
+# The quickstart's second stage (`make quickstart` = `gmn quickstart`, which passes the DAgger run's
+# best checkpoint as algo.init_weights): PPO on the success reward with the expert's labels as an
+# auxiliary loss, 51.2 k env steps (≈ 4 min on 2 cores), same data and model. By hand:
+#   gmn fit --config configs/quickstart_finetune.yaml --model.algo.init_weights <a DAgger best-*.ckpt>
+# Measured (docs/training.md, "RL fine-tune"): two fine-tunes of two DAgger runs, +4 to +7 test SR sampled.
 seed_everything: 0
 trainer:
   max_epochs: -1                  # training stops on model.algo.total_env_steps
@@ -29,10 +30,10 @@ model:
     lstm_layers: 1
   algo:
     algorithm: ppo
-    init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # or the best-*.ckpt gmn quickstart printed (the measured run)
+    init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # gmn quickstart passes the DAgger run's best checkpoint
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 100000
+    total_env_steps: 51200          # 2 validations; 153.6 k was no better on val or test (docs/training.md)
     lr: 0.0002
     gamma: 0.99
     gae_lambda: 0.95

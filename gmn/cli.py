@@ -67,9 +67,14 @@ def main(argv: list[str] | None = None) -> None:
         ap = argparse.ArgumentParser(prog="gmn quickstart", description=(quickstart.__doc__ or "").split("\n")[0])
         ap.add_argument("--config", default="configs/quickstart.yaml", help="the LightningCLI YAML to run")
         ap.add_argument("--finetune", default=None,
-                        help="a second YAML trained from the first run's best checkpoint (algo.init_weights), then tested")
+                        help="a second YAML trained from the first run's best checkpoint (algo.init_weights), then "
+                             "tested; default: configs/quickstart_finetune.yaml with the default --config, else none; "
+                             "'none' skips it")
         a = ap.parse_args(rest)
-        quickstart(a.config, a.finetune)
+        finetune = a.finetune
+        if finetune is None and a.config == "configs/quickstart.yaml":
+            finetune = "configs/quickstart_finetune.yaml"  # the shipped quickstart: DAgger, then PPO (README)
+        quickstart(a.config, None if finetune in (None, "none") else finetune)
         return
     if isinstance(target, dict):
         if not rest or rest[0] not in target:

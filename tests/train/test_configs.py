@@ -186,8 +186,11 @@ def test_gmn_commands_pass_their_config_flag(monkeypatch, capsys):
     main(["quickstart", "--config=configs/third.yaml"])
     main(["quickstart"])
     main(["quickstart", "--finetune", "configs/ft.yaml"])
-    assert seen == ["configs/other.yaml", "configs/third.yaml", "configs/quickstart.yaml",
-                    ("configs/quickstart.yaml", "configs/ft.yaml")]
+    main(["quickstart", "--finetune", "none"])
+    # The default quickstart fine-tunes with PPO; another --config does not unless asked.
+    assert seen == ["configs/other.yaml", "configs/third.yaml",
+                    ("configs/quickstart.yaml", "configs/quickstart_finetune.yaml"),
+                    ("configs/quickstart.yaml", "configs/ft.yaml"), "configs/quickstart.yaml"]
     main(["model-info", "--config", "configs/quickstart.yaml"])
     out = capsys.readouterr().out
     assert "configs/quickstart.yaml" in out and "stream, T=8" in out
