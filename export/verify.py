@@ -18,7 +18,6 @@ import numpy as np
 import torch
 
 from gmn.observation import DET_FEATURE_DIM, OBS_KEYS, RESNET_SHAPE
-from gmn.models.state import PolicyState
 from gmn_edge.model import make_session
 
 

@@ -19,7 +19,6 @@ state of an episode (every memory slot filled, ``gmn.models.info.steady_state``)
 from __future__ import annotations
 
 import json
-import os
 import platform
 import time
 import weakref
@@ -124,7 +123,6 @@ def measure_variant(config: ModelConfig, device: torch.device, steps: int = 30, 
         if device.type == "cuda":
             torch.cuda.synchronize(device)
             torch.cuda.reset_peak_memory_stats(device)
-            peak_ref = torch.cuda.memory_allocated(device)
         t0 = time.perf_counter()
         s = run(steps, s)
         if device.type == "cuda":
@@ -133,7 +131,6 @@ def measure_variant(config: ModelConfig, device: torch.device, steps: int = 30, 
         if device.type == "cuda":
             peak = torch.cuda.max_memory_allocated(device)
             method = "torch.cuda.max_memory_allocated"
-            del peak_ref
         else:
             tracker = LiveTensorBytes(static + _tensors(s))
             with tracker:
