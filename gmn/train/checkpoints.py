@@ -19,6 +19,7 @@ import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 
 from gmn.train.checkpoint_io import stale_temp_files
+from gmn.train.loggers import logger_kind
 
 LAST_NAME = ModelCheckpoint.CHECKPOINT_NAME_LAST  # "last"
 
@@ -42,10 +43,7 @@ def run_info(trainer: L.Trainer) -> dict[str, Any]:
     """What a resume needs to continue this run's folder and logs."""
     loggers = []
     for lg in trainer.loggers:
-        # The configured class: a resumed run's ResumedCSVLogger is the YAML's CSVLogger, so the next
-        # resume matches it again (recording the subclass sent a second resume to a new version_N).
-        kind = "CSVLogger" if type(lg).__name__ == "ResumedCSVLogger" else type(lg).__name__
-        entry = {"class": kind, "name": lg.name, "version": lg.version}
+        entry = {"class": logger_kind(type(lg).__name__), "name": lg.name, "version": lg.version}
         if type(lg).__name__ == "WandbLogger":
             entry["id"] = lg.version  # the W&B run id
         loggers.append(entry)

@@ -150,7 +150,7 @@ class GmnCLI(LightningCLI):
         WandbLogger the checkpoint's run id with ``resume="allow"``."""
         from lightning.pytorch.loggers import CSVLogger, Logger
 
-        from gmn.train.loggers import ResumedCSVLogger
+        from gmn.train.loggers import ResumedCSVLogger, logger_kind
 
         run, meta = self._resume
         if not isinstance(loggers, (list, tuple, Logger)):
@@ -160,7 +160,7 @@ class GmnCLI(LightningCLI):
         saved = list(run.get("loggers") or [])
         out = []
         for lg in loggers:
-            match = next((s for s in saved if _logger_kind(s["class"]) == _logger_kind(type(lg).__name__)
+            match = next((s for s in saved if logger_kind(s["class"]) == logger_kind(type(lg).__name__)
                           and s.get("name") == lg.name), None)
             if match is None:
                 out.append(lg)
@@ -178,12 +178,6 @@ class GmnCLI(LightningCLI):
         if self._resume and run.get("log_dir"):
             print(f"gmn fit: resuming at env step {meta.get('env_steps')} in {run['log_dir']}", file=sys.stderr)
         return out[0] if single else out
-
-
-def _logger_kind(class_name: str) -> str:
-    """A logger class as the config names it (checkpoints written by a resumed run before the
-    fix recorded ``ResumedCSVLogger``, the YAML says ``CSVLogger``)."""
-    return "CSVLogger" if class_name == "ResumedCSVLogger" else class_name
 
 
 def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:

@@ -60,3 +60,10 @@ class ResumedCSVLogger(CSVLogger):
         """The same logger (folder, name, prefix, flush interval) pointed at ``version``."""
         return cls(save_dir=logger._root_dir, name=logger._name, version=version, prefix=logger._prefix,
                    flush_logs_every_n_steps=logger._flush_logs_every_n_steps, resume_env_steps=resume_env_steps)
+
+
+def logger_kind(class_name: str) -> str:
+    """A logger class as the YAML names it: the ``ResumedCSVLogger`` a resume puts in place is the
+    config's ``CSVLogger``. Checkpoints record this name and resumes match on it, so the second and
+    later resumes find the run again (checkpoints from before recorded the subclass: also matched)."""
+    return CSVLogger.__name__ if class_name == ResumedCSVLogger.__name__ else class_name
