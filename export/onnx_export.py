@@ -148,30 +148,10 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], l
     return path, entries, observation
 
 
-def quantize_policy(path: Path, quantize: str) -> dict:
-    """Rewrite ``path`` (policy.onnx) with int8 weights for the ops ``QUANTIZE[quantize]``,
-    atomically; returns the sidecar record. (``export`` checks ``quantize`` before any work.)"""
+def _quantize_dynamic(path: Path, ops: list[str]) -> None:
+    """Rewrite ``path`` with int8 weights (per output channel) for the ONNX ``ops``, atomically."""
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
-    os.close(fd)
-    try:
-        quantize_dynamic(str(path), tmp, op_types_to_quantize=QUANTIZE[quantize], weight_type=QuantType.QInt8,
-                         per_channel=True)
-        publish(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": QUANTIZE[quantize],
-            "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
-
-
-def quantize_detector_model(path: Path, quantize_detector: str) -> dict:
-    """Rewrite ``path`` (detector.onnx) with int8 weights for the ops ``QUANTIZE_DETECTOR[quantize_detector]``
-    (as ``quantize_policy``), atomically; returns the sidecar record."""
-    from onnxruntime.quantization import QuantType, quantize_dynamic
-
-    ops = QUANTIZE_DETECTOR[quantize_detector]
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
     os.close(fd)
     try:
@@ -180,6 +160,21 @@ def quantize_detector_model(path: Path, quantize_detector: str) -> dict:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def quantize_policy(path: Path, quantize: str) -> dict:
+    """Rewrite ``path`` (policy.onnx) with int8 weights for the ops ``QUANTIZE[quantize]``,
+    atomically; returns the sidecar record. (``export`` checks ``quantize`` before any work.)"""
+    _quantize_dynamic(path, QUANTIZE[quantize])
+    return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": QUANTIZE[quantize],
+            "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
+
+
+def quantize_detector_model(path: Path, quantize_detector: str) -> dict:
+    """Rewrite ``path`` (detector.onnx) with int8 weights for the ops ``QUANTIZE_DETECTOR[quantize_detector]``,
+    atomically; returns the sidecar record."""
+    ops = QUANTIZE_DETECTOR[quantize_detector]
+    _quantize_dynamic(path, ops)
     return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": list(ops),
             "weights": "int8, per output channel", "activations": "uint8, dynamic (per call)",
             "kept_float32": "Conv (the backbone): onnxruntime's dynamic ConvInteger is slower than its float Conv"}

@@ -125,19 +125,19 @@ def verify_image_model(module: torch.nn.Module, onnx_path: str, image_shape: tup
     return {"batch_sizes": list(batch_sizes), "max_rel_diff": worst, "atol": atol}
 
 
-def _check_outputs(onnx_path: str, session, ref, got, batch: int, atol: float) -> float:
-    """ParityError unless every ONNX output matches PyTorch's (shape, finite, max |diff| / scale
-    within ``atol``); returns the worst relative difference."""
+def _check_outputs(onnx_path: str, session, ref, got, batch: int, atol: float | None) -> float:
+    """ParityError unless every ONNX output matches PyTorch's (shape, finite, and with an ``atol``
+    max |diff| / scale within it); returns the worst relative difference."""
     worst = 0.0
     for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
-        r = r.numpy()
+        r = r.numpy() if isinstance(r, torch.Tensor) else r
         if g.shape != r.shape:
             raise ParityError(f"{onnx_path}: {name} at batch {batch} has shape {g.shape}, PyTorch {r.shape}")
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
             raise ParityError(f"{onnx_path}: {name} at batch {batch} is not finite (PyTorch or ONNX)")
         rel = float(np.abs(g - r).max() / max(1.0, float(np.abs(r).max())))
         worst = max(worst, rel)
-        if not rel <= atol:
+        if atol is not None and not rel <= atol:
             raise ParityError(f"{onnx_path}: {name} at batch {batch}: max |diff| / scale = {rel:.3g} > {atol}")
     return worst
 
@@ -203,10 +203,7 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
             image = rng.integers(0, 256, (batch, *image_shape, 3), dtype=np.uint8)  # (B, H, W, 3)
             ref = [r.numpy() for r in module(torch.from_numpy(image))]
             got = session.run(None, {session.get_inputs()[0].name: image})
-            for name, r, g in zip([o.name for o in session.get_outputs()], ref, got):
-                if g.shape != r.shape or not (np.all(np.isfinite(r)) and np.all(np.isfinite(g))):
-                    raise ParityError(f"{onnx_path}: {name} at batch {batch}: shape {g.shape} vs PyTorch {r.shape}, "
-                                      "or not finite")
+            _check_outputs(onnx_path, session, ref, got, batch, atol=None)  # shapes and finite only
             refs.append(ref)
             gots.append(got)
     cat = lambda xs, i: np.concatenate([x[i] for x in xs])  # noqa: E731
