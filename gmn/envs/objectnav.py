@@ -53,7 +53,8 @@ class ObjectNavEnv(gym.Env):
             visible (so L <= cap + 1 nodes); None = anywhere. Settable
             between episodes (``envs.set_attr("start_max_distance", k)``).
         render_mode: ``rgb_array`` (the frame from ``images.hdf5``, else a top-down map) or None.
-        max_open_scenes: HDF5 files of at most this many scenes stay open (memory, file handles).
+        max_open_scenes: this env holds the HDF5 files of at most this many recent scenes open (memory,
+            file handles; a scene shared with another env of the process stays open while either holds it).
         expert_labels: what ``info["expert_mask"]`` holds: ``shortest`` — the actions that start a
             shortest path (``OfflineScene.optimal_actions``); ``approach`` — also MoveAhead at a goal
             state when it reaches another goal state (``OfflineScene.approach_actions``).
@@ -135,11 +136,14 @@ class ObjectNavEnv(gym.Env):
         if name not in self.scenes:
             raise ValueError(f"scene {name!r} is not among this env's scenes ({self.scene_names[:8]}...)")
         # Keep the HDF5 files of the few most recent scenes open; close the least recently used.
-        self._open.pop(name, None)
-        self._open[name] = None
+        if name in self._open:
+            self._open.move_to_end(name)
+        else:
+            self._open[name] = None
+            self.scenes[name].acquire()
         while len(self._open) > self.max_open_scenes:
             old, _ = self._open.popitem(last=False)
-            self.scenes[old].close()
+            self.scenes[old].release()  # closes its files unless another env of this process holds it
         return self.scenes[name]
 
     def _sample_episode(self) -> dict:
@@ -325,7 +329,7 @@ class ObjectNavEnv(gym.Env):
         return np.ascontiguousarray(np.repeat(np.repeat(img[::-1], cell_px, 0), cell_px, 1))
 
     def close(self):
-        for scene in self.scenes.values():
-            scene.close()
+        for name, scene in self.scenes.items():
+            scene.release(held=name in self._open)  # files stay open for the other envs that hold the scene
         self._open.clear()
 

@@ -276,6 +276,7 @@ class OfflineScene:
         self._h5: dict[str, object] = {}
         self._datasets: dict[str, dict[str, object]] = {}
         self._h5_pid: int | None = None
+        self._holders = 0  # envs of this process that keep the files open (``acquire`` / ``release``)
         self._distances: dict[str, np.ndarray] = {}
         self._optimal: dict[str, np.ndarray] = {}
         self._approach: dict[str, np.ndarray] = {}
@@ -296,6 +297,7 @@ class OfflineScene:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_h5"], state["_datasets"], state["_h5_pid"] = {}, {}, None
+        state["_holders"] = 0  # the envs of another process hold their own
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -310,6 +312,19 @@ class OfflineScene:
                 except Exception:  # pragma: no cover - closing a dead handle
                     pass
         self._h5, self._datasets, self._h5_pid = {}, {}, None
+
+    def acquire(self) -> None:
+        """An env keeps this scene's files open (it is among its recently used scenes)."""
+        self._holders += 1
+
+    def release(self, held: bool = True) -> None:
+        """An env no longer needs the files open (``held=False``: it never held them, e.g. at its
+        close); they close when no env of this process holds them — envs share a scene through
+        ``shared_scene``, so one env's eviction must not close the files another is reading."""
+        if held:
+            self._holders = max(0, self._holders - 1)
+        if self._holders == 0:
+            self.close()
 
     def __del__(self):  # pragma: no cover - interpreter shutdown order is arbitrary
         try:

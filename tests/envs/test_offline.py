@@ -249,3 +249,20 @@ def test_shared_scene_is_one_parse_per_process_and_notices_a_rewrite(scene_copy)
     graph.write_text(graph.read_text() + " ")  # a regenerated scene: size and mtime change
     c = shared_scene(path, vocab)
     assert c is not a and np.array_equal(c.distances("Fridge"), d)
+
+
+def test_shared_scene_files_close_when_no_env_holds_them(scene_copy):
+    from gmn.data.vocabulary import load_vocabulary
+
+    scene = shared_scene(scene_copy(), load_vocabulary("ai2thor"))
+    state = scene.states[0]
+    scene.acquire()
+    scene.acquire()  # two envs of this process have it among their open scenes
+    scene.resnet(state)
+    scene.release()  # one evicts it: the other is still reading
+    assert scene._h5
+    scene.release(held=False)  # an env that never held it closes: nothing changes
+    assert scene._h5
+    scene.release()
+    assert not scene._h5  # the last holder let go: files closed (they reopen on the next read)
+    assert scene.resnet(state).shape == (512, 7, 7)
