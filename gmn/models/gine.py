@@ -11,6 +11,9 @@ the same weights (tests/models/test_gine.py); parameter names follow GINEConv (`
 Unobserved nodes (m_i = 0) send and receive no messages; their output is ``MLP((1 + ε) x_i)``,
 exactly what GINEConv gives an isolated node. They still carry their text embedding and target
 flag, which the global scan and the temporal memory use.
+
+Two forms of the same sum: the dense (B, N, N, d) one is traced (ONNX export); eager runs sum
+over the observed pairs only (``observed_pairs_aggregate``), equal to float rounding (tested).
 """
 
 from __future__ import annotations
@@ -18,6 +21,11 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+SPARSE_MAX_FRACTION = 4
+"""Eager runs sum over the observed pairs while they are at most 1/4 of all (B, N, N) pairs; above
+that the dense form is faster (at B = 256, N = 22: 3 vs 51 ms forward + backward at 10 % of the
+nodes observed, 124 vs 37–54 ms with all observed; docs/training.md, *Throughput*)."""
 
 
 class DenseGINE(nn.Module):
@@ -38,10 +46,33 @@ class DenseGINE(nn.Module):
         message j -> i; mask (B, N) float, 1 = observed. Returns (B, N, d)."""
         n = x.shape[1]
         e = self.lin(edge_attr)  # (B?, N, N, d)
-        msg = F.relu(x.unsqueeze(1) + e)  # (B, N_i, N_j, d): message from j to i
         not_self = 1.0 - torch.eye(n, dtype=x.dtype, device=x.device)
         adj = mask.unsqueeze(2) * mask.unsqueeze(1) * not_self  # (B, N_i, N_j)
-        # Σ_j adj_ij msg_ij as a batched (1, N) @ (N, d) product: the same sum, and onnxruntime
-        # runs it as one MatMul instead of a broadcast Mul + ReduceSum over (B, N, N, d).
-        agg = (adj.unsqueeze(-2) @ msg).squeeze(-2)  # (B, N, d)
+        pairs = None
+        if not (torch.jit.is_tracing() or torch.compiler.is_compiling()):
+            pairs = adj.nonzero(as_tuple=True)
+            if pairs[0].numel() * SPARSE_MAX_FRACTION > adj.numel():
+                pairs = None  # most pairs observed: the dense product is faster
+        if pairs is None:
+            # Σ_j adj_ij msg_ij as a batched (1, N) @ (N, d) product: the same sum, and onnxruntime
+            # runs it as one MatMul instead of a broadcast Mul + ReduceSum over (B, N, N, d).
+            msg = F.relu(x.unsqueeze(1) + e)  # (B, N_i, N_j, d): message from j to i
+            agg = (adj.unsqueeze(-2) @ msg).squeeze(-2)  # (B, N, d)
+        else:
+            agg = observed_pairs_aggregate(x, e, adj, pairs)
         return self.nn((1.0 + self.eps) * x + agg)
+
+
+def observed_pairs_aggregate(x: Tensor, e: Tensor, adj: Tensor,
+                             pairs: tuple[Tensor, Tensor, Tensor] | None = None) -> Tensor:
+    """Σ_j adj_ij ReLU(x_j + e_ij) over the nonzero pairs of adj only: x (B, N, d), e (N, N, d) or
+    (B, N, N, d), adj (B, N, N) -> (B, N, d). The dense form's sum, for eager runs: a frame shows
+    2 of the 22 objects on average (6 of the 462 ordered pairs), so the training update would
+    otherwise spend the (B, N, N, d) message tensor on zeros (docs/training.md, *Throughput*).
+    Value-dependent shapes, so never traced: the export keeps the dense form. ``pairs``:
+    ``adj.nonzero(as_tuple=True)`` if the caller has it."""
+    b, n, d = x.shape
+    bi, ii, jj = adj.nonzero(as_tuple=True) if pairs is None else pairs  # (P,) each
+    e_ij = e[ii, jj] if e.dim() == 3 else e[bi, ii, jj]  # (P, d)
+    msg = F.relu(x[bi, jj] + e_ij) * adj[bi, ii, jj].unsqueeze(-1)  # (P, d): message from j to i
+    return x.new_zeros(b * n, d).index_add(0, bi * n + ii, msg).view(b, n, d)
