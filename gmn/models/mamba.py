@@ -256,17 +256,16 @@ class Mamba(nn.Module):
     def _causal_conv(self, u_pad: Tensor) -> Tensor:
         """Depthwise conv of u_pad (B, L + d_conv - 1, d_inner) -> (B, L, d_inner), no activation.
 
-        ``F.conv1d`` in eager; while tracing, the sum of d_conv shifted slices times per-channel
-        weights (the same products; onnxruntime's depthwise ``Conv`` needs two layout transposes
-        around it and costs more than these slices: docs/export.md, *The traced Mamba block*)."""
+        The sum of d_conv shifted slices times per-channel weights (``F.conv1d``'s products).
+        *Why not F.conv1d*: onnxruntime's depthwise ``Conv`` needs two layout transposes around it
+        and costs more than these slices (docs/export.md, *The traced Mamba block*), and in eager
+        PyTorch its backward took 22 ms against 11–14 ms for the slices at the training update's
+        node scan (256 × 22 tokens, d_inner 128; docs/training.md, *Throughput*)."""
         w = self.conv1d.weight[:, 0, :]  # (d_inner, d_conv)
-        if torch.jit.is_tracing():
-            last = self.d_conv - 1  # slice ends relative to the end: constants in the graph
-            out = u_pad[:, 0:-last] * w[:, 0]
-            for k in range(1, self.d_conv):
-                out = out + u_pad[:, k:(k - last) or None] * w[:, k]
-        else:
-            out = F.conv1d(u_pad.transpose(1, 2), self.conv1d.weight, None, groups=self.d_inner).transpose(1, 2)
+        last = self.d_conv - 1  # slice ends relative to the end: constants in the graph
+        out = u_pad[:, 0:-last] * w[:, 0]
+        for k in range(1, self.d_conv):
+            out = out + u_pad[:, k:(k - last) or None] * w[:, k]
         return out if self.conv1d.bias is None else out + self.conv1d.bias
 
     def _causal_conv_reset(self, u_pad: Tensor, keep: Tensor) -> tuple[Tensor, Tensor]:
