@@ -173,14 +173,7 @@ class GraphMambaNavPolicy(nn.Module):
             memory, valid, conv, ssm, read, read_valid = self._temporal_sequence(x, keep, memory, valid, conv, ssm)
             attended = self.attention(self.text_embeddings.index_select(0, target), read, read_valid)  # (L·B, N, d)
         z = self.fusion(flat["resnet"], prev.reshape(length * batch, -1), attended).view(length, batch, -1)  # (L, B, 3136)
-        h = state0.lstm_h.transpose(0, 1)  # (layers, B, H)
-        c = state0.lstm_c.transpose(0, 1)
-        outs = []
-        for t in range(length):
-            k = keep[t].view(1, batch, 1)  # h, c are (layers, B, H) here: batch is dim 1
-            out, (h, c) = self.lstm(z[t:t + 1], (h * k, c * k))  # out (1, B, H)
-            outs.append(out)
-        out = torch.cat(outs, 0)  # (L, B, H)
+        out, h, c = self._lstm_sequence(z, keep, state0.lstm_h.transpose(0, 1), state0.lstm_c.transpose(0, 1))
         logits = self.actor(out)  # (L, B, A)
         values = self.critic(out).squeeze(-1)  # (L, B)
         final = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, one_hot[-1])
@@ -202,6 +195,35 @@ class GraphMambaNavPolicy(nn.Module):
             logits.append(logit_t)
             values.append(value_t)
         return torch.stack(logits), torch.stack(values), state
+
+    def _lstm_sequence(self, z: Tensor, keep: Tensor, h: Tensor, c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``self.lstm`` over z (L, B, in) with the state × keep[t] (L, B) before step t; h, c
+        (layers, B, H). Returns out (L, B, H) and the final h, c (layers, B, H).
+
+        The cell written out with nn.LSTM's weights (gates i, f, g, o), layer by layer, so each
+        layer's input product runs once for all L·B steps and only h @ W_hhᵀ loops. *Why*: the
+        resets force one nn.LSTM call per step, and its per-step oneDNN call took 40 ms forward +
+        backward at the quickstart's L = B = 16 against 10 ms for this, and 1.2 s against 72 ms at
+        paper size (3136 → 512 × 2, B = 4; docs/training.md, *Throughput*). ``step`` keeps
+        nn.LSTM (one ONNX LSTM node); the two agree to float rounding (tests/models/test_policy.py)."""
+        lstm, hidden = self.lstm, self.lstm.hidden_size
+        x, hs, cs = z, [], []
+        for layer in range(lstm.num_layers):
+            w_hh = getattr(lstm, f"weight_hh_l{layer}")
+            bias = getattr(lstm, f"bias_ih_l{layer}") + getattr(lstm, f"bias_hh_l{layer}")
+            gates_x = F.linear(x, getattr(lstm, f"weight_ih_l{layer}"), bias)  # (L, B, 4H)
+            h_l, c_l, outs = h[layer], c[layer], []
+            for t in range(x.shape[0]):
+                k = keep[t].unsqueeze(-1)  # (B, 1)
+                gates = torch.addmm(gates_x[t], h_l * k, w_hh.t())  # (B, 4H)
+                sig = torch.sigmoid(gates)
+                c_l = sig[:, hidden:2 * hidden] * (c_l * k) + sig[:, :hidden] * torch.tanh(gates[:, 2 * hidden:3 * hidden])
+                h_l = sig[:, 3 * hidden:] * torch.tanh(c_l)
+                outs.append(h_l)
+            x = torch.stack(outs)  # (L, B, H): the next layer's input
+            hs.append(h_l)
+            cs.append(c_l)
+        return x, torch.stack(hs), torch.stack(cs)
 
     def _temporal_sequence(self, x: Tensor, keep: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
         """The temporal scan over a rollout: x (L, B, N, d), keep (L, B). Returns the final

@@ -130,6 +130,25 @@ def test_fifo_fills_then_slides(embeddings):
     torch.testing.assert_close(state.memory[0].transpose(0, 1), torch.cat(xs[-5:]))  # chronological, oldest first
 
 
+@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline"])
+def test_forward_sequence_gradients_equal_the_step_loop(embeddings, variant):
+    """The update's fast paths (encoder over L·B, observed-pairs GINE, the LSTM cell written out,
+    the stream scan) give the step loop's gradients, resets and a 2-layer LSTM included."""
+    policy = make_policy(embeddings, **VARIANTS[variant]).train()
+    obs, actions, dones = _rollout_inputs(6, 3, seed=12)
+    obs["det_features"][..., 1:, :] *= (torch.rand(6, 3, N - 1, 1) < 0.3).float()  # sparse frames
+    state0 = policy.initial_state(3)
+    grads = []
+    for replay in (policy.forward_sequence, policy.forward_sequence_steps):
+        policy.zero_grad()
+        logits, values, _ = replay(obs, actions, dones, state0)
+        (logits.logsumexp(-1).sum() + values.square().sum()).backward()
+        grads.append({n: p.grad.clone() for n, p in policy.named_parameters() if p.grad is not None})
+    assert grads[0].keys() == grads[1].keys()
+    for name in grads[0]:
+        torch.testing.assert_close(grads[0][name], grads[1][name], atol=1e-4, rtol=1e-3, msg=lambda m: f"{name}: {m}")
+
+
 @pytest.mark.parametrize("variant", ["window", "stream", "transformer", "baseline", "random_fixed_edges"])
 def test_gradients_reach_every_trainable_parameter(embeddings, variant):
     policy = make_policy(embeddings, **VARIANTS[variant]).train()
