@@ -130,7 +130,10 @@ class GraphMambaNavPolicy(nn.Module):
         z = self.fusion(obs["resnet"], state.prev_action, attended)  # (B, 3136)
         h0 = state.lstm_h.transpose(0, 1).contiguous()  # (layers, B, H)
         c0 = state.lstm_c.transpose(0, 1).contiguous()
-        out, (h, c) = self.lstm(z.unsqueeze(0), (h0, c0))  # out (1, B, H)
+        if torch.jit.is_tracing():  # the export: one ONNX LSTM node
+            out, (h, c) = self.lstm(z.unsqueeze(0), (h0, c0))  # out (1, B, H)
+        else:  # eager: the same cell written out, 3-5x faster at paper size (_lstm_sequence)
+            out, h, c = self._lstm_sequence(z.unsqueeze(0), None, h0, c0)
         out = out.squeeze(0)
         logits = self.actor(out)  # (B, A)
         value = self.critic(out).squeeze(-1)  # (B,)
@@ -196,16 +199,17 @@ class GraphMambaNavPolicy(nn.Module):
             values.append(value_t)
         return torch.stack(logits), torch.stack(values), state
 
-    def _lstm_sequence(self, z: Tensor, keep: Tensor, h: Tensor, c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """``self.lstm`` over z (L, B, in) with the state × keep[t] (L, B) before step t; h, c
-        (layers, B, H). Returns out (L, B, H) and the final h, c (layers, B, H).
+    def _lstm_sequence(self, z: Tensor, keep: Optional[Tensor], h: Tensor, c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``self.lstm`` over z (L, B, in) with the state × keep[t] (L, B) before step t (None: no
+        resets); h, c (layers, B, H). Returns out (L, B, H) and the final h, c (layers, B, H).
 
         The cell written out with nn.LSTM's weights (gates i, f, g, o), layer by layer, so each
         layer's input product runs once for all L·B steps and only h @ W_hhᵀ loops. *Why*: the
         resets force one nn.LSTM call per step, and its per-step oneDNN call took 40 ms forward +
         backward at the quickstart's L = B = 16 against 10 ms for this, and 1.2 s against 72 ms at
-        paper size (3136 → 512 × 2, B = 4; docs/training.md, *Throughput*). ``step`` keeps
-        nn.LSTM (one ONNX LSTM node); the two agree to float rounding (tests/models/test_policy.py)."""
+        paper size (3136 → 512 × 2, B = 4); even one eager step at paper size took 5–6 ms in
+        nn.LSTM against 1–2 ms here (docs/training.md, *Throughput*). Only the traced ``step``
+        keeps nn.LSTM (one ONNX LSTM node); the two agree to float rounding (tests/models/test_policy.py)."""
         lstm, hidden = self.lstm, self.lstm.hidden_size
         x, hs, cs = z, [], []
         for layer in range(lstm.num_layers):
@@ -214,10 +218,12 @@ class GraphMambaNavPolicy(nn.Module):
             gates_x = F.linear(x, getattr(lstm, f"weight_ih_l{layer}"), bias)  # (L, B, 4H)
             h_l, c_l, outs = h[layer], c[layer], []
             for t in range(x.shape[0]):
-                k = keep[t].unsqueeze(-1)  # (B, 1)
-                gates = torch.addmm(gates_x[t], h_l * k, w_hh.t())  # (B, 4H)
+                if keep is not None:
+                    k = keep[t].unsqueeze(-1)  # (B, 1)
+                    h_l, c_l = h_l * k, c_l * k
+                gates = torch.addmm(gates_x[t], h_l, w_hh.t())  # (B, 4H)
                 sig = torch.sigmoid(gates)
-                c_l = sig[:, hidden:2 * hidden] * (c_l * k) + sig[:, :hidden] * torch.tanh(gates[:, 2 * hidden:3 * hidden])
+                c_l = sig[:, hidden:2 * hidden] * c_l + sig[:, :hidden] * torch.tanh(gates[:, 2 * hidden:3 * hidden])
                 h_l = sig[:, 3 * hidden:] * torch.tanh(c_l)
                 outs.append(h_l)
             x = torch.stack(outs)  # (L, B, H): the next layer's input

@@ -130,6 +130,22 @@ def test_fifo_fills_then_slides(embeddings):
     torch.testing.assert_close(state.memory[0].transpose(0, 1), torch.cat(xs[-5:]))  # chronological, oldest first
 
 
+def test_eager_step_equals_the_traced_step_with_nn_lstm(embeddings, monkeypatch):
+    """Eager ``step`` writes the LSTM cell out; the traced one (the export) calls nn.LSTM. Same
+    results, 2-layer LSTM, from a state that is not zero."""
+    policy = make_policy(embeddings)
+    obs, actions, dones = _rollout_inputs(3, 2, seed=13)
+    with torch.no_grad():
+        _, _, state = policy.forward_sequence(obs, actions, dones, policy.initial_state(2))
+        o = make_obs((2,), seed=14)
+        eager = policy.step(o, state)
+        with monkeypatch.context() as m:
+            m.setattr(torch.jit, "is_tracing", lambda: True)
+            traced = policy.step(o, state)
+    for x, y in zip((eager[0], eager[1], *eager[2]), (traced[0], traced[1], *traced[2])):
+        torch.testing.assert_close(x, y, atol=1e-5, rtol=1e-4)
+
+
 @pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline"])
 def test_forward_sequence_gradients_equal_the_step_loop(embeddings, variant):
     """The update's fast paths (encoder over L·B, observed-pairs GINE, the LSTM cell written out,
