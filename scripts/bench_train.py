@@ -11,8 +11,9 @@ Old and new side by side, in one run and interleaved iteration by iteration: ``o
 rollout as the literal step loop (``forward_sequence_steps``), reads every observation from
 HDF5 (``env.obs_source='hdf5'``) and runs Mamba's recurrence as PyTorch ops (``GMN_FUSED_SCAN=0``);
 ``new`` runs the encoder over all L·B steps at once and the stream memory as one scan per layer
-(``forward_sequence``), reads the in-memory observation table and uses the fused CPU selective
-scan (``gmn.models.selective_scan``).
+(``forward_sequence``), reads the in-memory observation table, uses the fused CPU selective
+scan (``gmn.models.selective_scan``) and steps a fused Adam, as ``gmn fit`` does (``old``: the
+per-tensor Adam loop).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class _Runner:
         self.envs = make_vector_env(kw, num_envs, seed=0)
         self.col = RolloutCollector(self.envs, self.policy, steps, "cpu", seed=0)
         self.algo = AlgoConfig(num_envs=num_envs, rollout_steps=steps)
-        self.opt = torch.optim.Adam(self.policy.parameters(), lr=1e-4)
+        self.opt = torch.optim.Adam(self.policy.parameters(), lr=1e-4, fused=not old)  # gmn fit's Adam is fused
         self.replay = self.policy.forward_sequence_steps if old else self.policy.forward_sequence
         self.per = num_envs * steps
         self.times, self.t_roll, self.t_upd = [], [], []

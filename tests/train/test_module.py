@@ -130,3 +130,25 @@ def test_init_weights_starts_a_new_run_from_a_checkpoints_policy(tiny_data, tmp_
         cli3.model.on_fit_start()
     with pytest.raises(ValueError, match="no such checkpoint"):
         cli3.model._load_init_weights(str(tmp_path / "missing.ckpt"))
+
+
+def test_optimizer_is_fused_adam_and_steps_like_the_per_tensor_loop(tiny_data, tmp_path):
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path)], run=False)
+    policy = cli.model.policy
+    opt = cli.model.configure_optimizers()
+    assert isinstance(opt, torch.optim.Adam) and opt.param_groups[0]["fused"] is True
+    params = list(policy.parameters())
+    twins = [p.detach().clone().requires_grad_() for p in params]
+    loop = torch.optim.Adam(twins, lr=cli.model.algo.lr, foreach=False)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        for p, q in zip(params, twins):
+            p.grad = torch.randn(p.shape, generator=gen)
+            q.grad = p.grad.clone()
+        opt.step()
+        loop.step()
+    gap = max((p.detach() - q.detach()).abs().max().item() for p, q in zip(params, twins))
+    assert gap < 1e-6, f"fused Adam left the per-tensor loop by {gap}"
+    start = [p.detach().clone() for p in cli.model.policy.parameters()]
+    opt.step()
+    assert any((p.detach() != s).any() for p, s in zip(params, start)), "the fused step moved no parameter"
