@@ -52,7 +52,7 @@ model:
     synth_images: false
     max_steps: 30
   evaluation:
-    val_episodes: 48
+    val_episodes: 192               # all 48 per room type: a 48-episode val is ±7 SR, too noisy to pick a checkpoint
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false

@@ -33,7 +33,7 @@ model:
     init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # gmn quickstart passes the DAgger run's best checkpoint
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 51200          # 2 validations; 153.6 k was no better on val or test (docs/training.md)
+    total_env_steps: 102400         # 4 validations; on the 192 val episodes 51.2 k gave 63-66 SR, 77-205 k 68-73 (docs/training.md)
     lr: 0.0002
     gamma: 0.99
     gae_lambda: 0.95
@@ -50,7 +50,7 @@ model:
     synth_images: false
     max_steps: 30
   evaluation:
-    val_episodes: 48
+    val_episodes: 192               # all 48 per room type: a 48-episode val is ±7 SR, too noisy to pick a checkpoint
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false
