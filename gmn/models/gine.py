@@ -73,6 +73,11 @@ def observed_pairs_aggregate(x: Tensor, e: Tensor, adj: Tensor,
     ``adj.nonzero(as_tuple=True)`` if the caller has it."""
     b, n, d = x.shape
     bi, ii, jj = adj.nonzero(as_tuple=True) if pairs is None else pairs  # (P,) each
-    e_ij = e[ii, jj] if e.dim() == 3 else e[bi, ii, jj]  # (P, d)
-    msg = F.relu(x[bi, jj] + e_ij) * adj[bi, ii, jj].unsqueeze(-1)  # (P, d): message from j to i
+    # index_select, not advanced indexing: its backward (index_add) sums repeated rows in a fixed
+    # order, where x[bi, jj]'s (index_put with accumulate) varied run to run on 2 threads.
+    flat_e = e.reshape(-1, d)  # (N·N, d) or (B·N·N, d)
+    e_idx = ii * n + jj if e.dim() == 3 else (bi * n + ii) * n + jj
+    e_ij = flat_e.index_select(0, e_idx)  # (P, d)
+    x_j = x.reshape(b * n, d).index_select(0, bi * n + jj)  # (P, d)
+    msg = F.relu(x_j + e_ij) * adj[bi, ii, jj].unsqueeze(-1)  # (P, d): message from j to i
     return x.new_zeros(b * n, d).index_add(0, bi * n + ii, msg).view(b, n, d)

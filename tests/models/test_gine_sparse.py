@@ -40,3 +40,24 @@ def test_the_sparse_path_is_taken_at_low_density(monkeypatch):
     mask[:, :2] = 1.0
     g(torch.randn(16, 22, 8), torch.randn(22, 22, 4), mask)
     assert calls == [1]
+
+
+def test_observed_pairs_backward_is_bitwise_repeatable():
+    # Many batch rows hit the same shared edge rows e[i, j]: their gradients must be summed in a
+    # fixed order, or two identical training runs drift apart (seed_everything would not reproduce).
+    from gmn.models.gine import observed_pairs_aggregate
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(2, threads))
+    try:
+        torch.manual_seed(0)
+        b, n, d = 512, 22, 64
+        x = torch.randn(b, n, d, requires_grad=True)
+        e = torch.randn(n, n, d, requires_grad=True)
+        adj = (torch.rand(b, n, n) < 0.05).float()
+        w = torch.randn(b, n, d)
+        grads = [torch.autograd.grad((observed_pairs_aggregate(x, e, adj) * w).sum(), [x, e]) for _ in range(4)]
+    finally:
+        torch.set_num_threads(threads)
+    for g in grads[1:]:
+        assert all(torch.equal(a, r) for a, r in zip(g, grads[0])), "gradients differ between identical passes"
