@@ -94,8 +94,8 @@ class NavigationModule(L.LightningModule):
         # Fused Adam (one kernel over all tensors; CPU and CUDA) equals the per-tensor loop to float
         # rounding and is 3x faster at the paper's size on CPU (docs/training.md, *Throughput*).
         params = list(self.policy.parameters())
-        fused = all(p.device.type in ("cpu", "cuda") and p.dtype.is_floating_point for p in params)
-        return torch.optim.Adam(params, lr=self.algo.lr, fused=fused or None)
+        fused = all(p.device.type in ("cpu", "cuda") for p in params)
+        return torch.optim.Adam(params, lr=self.algo.lr, fused=fused)
 
     def configure_callbacks(self):
         # Every training run draws <run_dir>/learning_curve.png (train/val SR beside the baselines).
