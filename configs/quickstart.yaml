@@ -32,7 +32,7 @@ model:
     algorithm: dagger               # imitation of the shortest-path expert on the states the mixed policy visits
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 300000         # ≈ 11 min on 2 cores; 200 k → 300 k gave +6 val SR before PPO, +2–8 after (docs/training.md)
+    total_env_steps: 300000         # ≈ 11 min on 2 cores; 200 k → 300 k gave +6 val SR before PPO, +1–8 after (docs/training.md)
     lr: 0.001
     gamma: 0.99
     gae_lambda: 1.0

@@ -48,7 +48,7 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
         finetune: a second YAML (e.g. configs/quickstart_finetune.yaml) trained from the first run's
             best checkpoint (``--model.algo.init_weights``); its best checkpoint is then tested.
     """
-    from gmn.eval.run_results import format_results
+    from gmn.eval.run_results import failures_table, format_results
     from gmn.io import atomic_write_text
     from gmn.train.callbacks import LearningCurve
     from gmn.train.cli import lightning_main
@@ -76,6 +76,7 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
     mode = "greedy (argmax) actions" if results.get("greedy") else "sampled actions; Ours (greedy): argmax"
     print(f"(Ours: {mode}; the baselines played the same episodes)")
     print(format_results(results))
+    print(failures_table(results), end="")
     curve = _learning_curve(run_dir / "metrics.csv")
     if curve:
         print("\nlearning curve (train SR over the last 200 episodes):")

@@ -21,3 +21,11 @@ class EvalConfig:
     """Env copies stepped together during evaluation."""
     episode_seed: int = 0
     """Seed of the fixed evaluation episode lists."""
+    split: str = "test"
+    """Split ``gmn test`` plays: ``test`` (the final number; ``test_results.*``) or ``val`` (choosing a
+    checkpoint or a recipe without touching the test scenes; ``val_results.*``, which ``gmn report``
+    never reads)."""
+
+    def __post_init__(self) -> None:
+        if self.split not in ("test", "val"):
+            raise ValueError(f"evaluation.split={self.split!r}: expected 'test' or 'val'")

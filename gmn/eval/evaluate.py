@@ -1,7 +1,7 @@
 """`gmn test` and periodic validation: fixed episode lists, repeated runs, the baseline rows.
 
-Results land in ``<run_dir>/test_results.json``: SR/SPL per bucket, room type and target, mean ±
-std over the runs, for the trained policy ("ours"; plus "ours_greedy", argmax actions, when the
+Results land in ``<run_dir>/test_results.json`` (``val_results.json`` with ``evaluation.split: val``):
+SR/SPL per bucket, room type and target, mean ± std over the runs, how the failed episodes ended, for the trained policy ("ours"; plus "ours_greedy", argmax actions, when the
 evaluation samples) and for the baselines of ``gmn.eval.baselines`` ("random", "rule", "oracle")
 on the same episodes.
 """
@@ -107,6 +107,14 @@ def _aggregate(run_summaries: list[dict]) -> dict:
     return out
 
 
+def failure_counts(episodes: list[dict]) -> dict[str, int]:
+    """How the failed episodes of one run ended: ``wrong_done`` (Done away from the target) or
+    ``step_limit`` (the episode ran out of steps)."""
+    failed = [e for e in episodes if not e["success"]]
+    limit = sum(1 for e in failed if e["steps"] >= e["max_steps"])
+    return {"wrong_done": len(failed) - limit, "step_limit": limit}
+
+
 def evaluation_rows(policy, greedy: bool) -> list[tuple[str, Any, bool]]:
     """(row name, agent, greedy) of every row of a test: the policy as configured (``evaluation.greedy``),
     the policy greedy as well when that samples, then the baselines."""
@@ -118,38 +126,42 @@ def evaluation_rows(policy, greedy: bool) -> list[tuple[str, Any, bool]]:
 
 def run_test(policy, env: EnvConfig, evaluation: EvalConfig, run_dir: Path, checkpoint: str | None = None,
              device="cpu", logger=None) -> dict:
-    """Evaluate ``policy`` and the baselines on the fixed test episodes of ``env.data_dir``; write
-    ``<run_dir>/test_results.json`` (+ .csv, .md). ``logger``: a WandbLogger also gets the numbers."""
+    """Evaluate ``policy`` and the baselines on the fixed episodes of ``evaluation.split`` (test unless
+    set to val) of ``env.data_dir``; write ``<run_dir>/<split>_results.json`` (+ .csv, .md).
+    ``logger``: a WandbLogger also gets the numbers (test split only)."""
     ev, config = evaluation, policy.config
-    kwargs = eval_env_kwargs(env, "test", config.vocabulary)
+    split = ev.split
+    kwargs = eval_env_kwargs(env, split, config.vocabulary)
     per_method = {}
     for name, agent, greedy in evaluation_rows(policy, ev.greedy):
         deterministic = greedy or isinstance(agent, OracleAgent)
         runs = []
         for r in range(ev.runs):
-            s = evaluate_split(agent, kwargs, env.data_dir, "test", ev.test_episodes_per_room_type, greedy,
+            s = evaluate_split(agent, kwargs, env.data_dir, split, ev.test_episodes_per_room_type, greedy,
                                ev.num_envs, ev.episode_seed, device, vocabulary=config.vocabulary, run_seed=r)
-            s.pop("episodes")
+            s["failures"] = failure_counts(s.pop("episodes"))
             runs.append(s)
             if deterministic:
                 runs.extend([s] * (ev.runs - 1))  # greedy / oracle runs are identical: do not re-run them
                 break
-        per_method[name] = {**_aggregate(runs), "runs": runs}
+        failures = {k: dict(zip(("mean", "std"), mean_std([r["failures"][k] for r in runs]))) for k in runs[0]["failures"]}
+        per_method[name] = {**_aggregate(runs), "failures": failures, "runs": runs}
     results = {
         "checkpoint": checkpoint,
         "data_dir": env.data_dir,
-        "split": "test",
+        "split": split,
         "runs": ev.runs,
         "greedy": ev.greedy,
         "episodes": per_method["ours"]["overall"]["ALL"]["n"],
         "model_config": asdict(config),
         **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"
     }
-    atomic_write_text(run_dir / "test_results.json", json.dumps(results, indent=2, default=float))
+    atomic_write_text(run_dir / f"{split}_results.json", json.dumps(results, indent=2, default=float))
     from gmn.eval.run_results import write_run_tables
 
-    write_run_tables(results, run_dir)  # test_results.csv and .md (paper Tables II-III shape) beside the JSON
-    _log_wandb(logger, results)
+    write_run_tables(results, run_dir)  # <split>_results.csv and .md (paper Tables II-III shape) beside the JSON
+    if split == "test":
+        _log_wandb(logger, results)
     return results
 
 

@@ -76,6 +76,20 @@ def methods_table(results: dict, buckets: Sequence[str] = BUCKETS, digits: int =
     return "\n".join(lines)
 
 
+def failures_table(results: dict) -> str:
+    """How each row's failed episodes ended (mean ± std episodes per run): a Done away from the
+    target, or the step limit. Empty for files written before the count was kept."""
+    names = [n for n in METHOD_LABELS if n in results and "failures" in results[n]]
+    if not names:
+        return ""
+    lines = ["", "### Failed episodes (per run)", "", "| Method | Done away from the target | step limit |", "|---|---|---|"]
+    for name in names:
+        f = results[name]["failures"]
+        lines.append(_line([METHOD_LABELS[name]] + [format_mean_std(f[k]["mean"], f[k]["std"], 1)
+                                                    for k in ("wrong_done", "step_limit")]))
+    return "\n".join(lines) + "\n"
+
+
 def format_results(results: dict, buckets: tuple[str, ...] = ("ALL", "L>=5")) -> str:
     """The short table ``gmn quickstart`` prints: ``methods_table`` for ALL and L≥5 in Table II's
     layout, one decimal."""
@@ -84,11 +98,12 @@ def format_results(results: dict, buckets: tuple[str, ...] = ("ALL", "L>=5")) ->
 
 def run_markdown(results: dict) -> str:
     """One run's results shaped like paper Tables II–III (all buckets), then per room type and target."""
-    head = f"## Test results — {results.get('episodes', '?')} episodes × {results.get('runs', '?')} runs" \
+    split = results.get("split", "test")
+    head = f"## {split.capitalize()} results — {results.get('episodes', '?')} episodes × {results.get('runs', '?')} runs" \
            f"{' (greedy)' if results.get('greedy') else ' (sampled actions)'}\n\n"
     if results.get("checkpoint"):
         head += f"checkpoint: `{results['checkpoint']}`; data: `{results.get('data_dir', '?')}`\n\n"
-    out = head + methods_table(results) + "\n"
+    out = head + methods_table(results) + "\n" + failures_table(results)
     for group, title in (("room_type", "Per room type"), ("target", "Per target")):
         keys = sorted(set(results["ours"].get(group, {})) | set(results["random"].get(group, {})))
         if not keys:
@@ -128,9 +143,11 @@ def run_records(results: dict) -> list[dict]:
 
 
 def write_run_tables(results: dict, run_dir: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``test_results.csv`` and ``test_results.md`` beside ``test_results.json``."""
+    """Write ``<split>_results.csv`` and ``.md`` beside ``<split>_results.json`` (``test_results.*``
+    unless the results are of the val split)."""
     run_dir = Path(run_dir)
-    csv_path, md_path = run_dir / "test_results.csv", run_dir / "test_results.md"
+    stem = f"{results.get('split', 'test')}_results"
+    csv_path, md_path = run_dir / f"{stem}.csv", run_dir / f"{stem}.md"
     atomic_write_text(csv_path, to_csv(run_records(results), RUN_CSV_FIELDS))
     atomic_write_text(md_path, run_markdown(results))
     return csv_path, md_path

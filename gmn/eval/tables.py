@@ -158,6 +158,9 @@ def load_run(path: str | os.PathLike) -> Run:
         raise RunError(f"{p}: cannot read ({e})") from None
     if not isinstance(results, dict):
         raise RunError(f"{p}: expected a JSON object written by `gmn test`, got {type(results).__name__}")
+    if results.get("split", "test") != "test":
+        raise RunError(f"{p}: results of the {results.get('split')!r} split; the paper's tables report the test split "
+                       f"(`gmn test` without `--model.evaluation.split val`)")
     mc = results.get("model_config")
     if not isinstance(mc, dict):
         raise RunError(f"{p}: no 'model_config' (the table row is read from it); rerun `gmn test` with this gmn")

@@ -164,3 +164,36 @@ def test_corrupt_partial_and_missing_runs_are_clear_messages(two_runs, tmp_path)
         report([str(corrupt), str(partial)], out=str(tmp_path / "rep2"))
     with pytest.raises(SystemExit, match="no runs given"):
         report([], out=str(tmp_path / "rep3"))
+
+
+def test_gmn_test_on_the_val_split_writes_val_results_that_reports_refuse(eval_data, tmp_path):
+    """``evaluation.split: val`` plays the val episodes into val_results.* (never test_results.*),
+    counts how failed episodes ended, and ``gmn report`` refuses the file (tables are test figures)."""
+    from gmn.eval.evaluate import run_test
+    from gmn.eval.tables import RunError, load_run
+    from eval_helpers import tiny_module
+
+    module = tiny_module(eval_data, tmp_path, "--model.evaluation.split", "val", "--model.evaluation.runs", "2")
+    res = run_test(module.policy, module.env_cfg, module.eval_cfg, run_dir=tmp_path, checkpoint=None)
+    assert res["split"] == "val" and not (tmp_path / "test_results.json").exists()
+    on_disk = json.loads((tmp_path / "val_results.json").read_text())
+    assert on_disk["split"] == "val" and (tmp_path / "val_results.md").read_text().startswith("## Val results")
+    assert (tmp_path / "val_results.csv").is_file()
+    n = on_disk["episodes"]
+    for name in ("ours", "random", "oracle"):
+        f = on_disk[name]["failures"]
+        per_run = [r["failures"] for r in on_disk[name]["runs"]]
+        for r, run in zip(per_run, on_disk[name]["runs"]):  # failures + successes = all episodes of the run
+            assert r["wrong_done"] + r["step_limit"] == round(n * (1 - run["overall"]["ALL"]["SR"] / 100))
+        assert f["wrong_done"]["mean"] == sum(r["wrong_done"] for r in per_run) / len(per_run)
+    assert on_disk["oracle"]["failures"]["wrong_done"]["mean"] == 0
+    assert "Done away from the target" in (tmp_path / "val_results.md").read_text()
+    with pytest.raises(RunError, match="'val' split"):
+        load_run(tmp_path / "val_results.json")
+
+
+def test_evaluation_split_rejects_an_unknown_split():
+    from gmn.eval.config import EvalConfig
+
+    with pytest.raises(ValueError, match="evaluation.split='train'"):
+        EvalConfig(split="train")

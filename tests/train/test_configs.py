@@ -222,3 +222,4 @@ def test_quickstart_with_a_finetune_stage_tests_the_finetuned_checkpoint(tiny_da
     assert str(tmp_path / "second") in results["checkpoint"]  # the fine-tune's checkpoint was tested
     assert (Path(results["checkpoint"]).parents[1] / "test_results.json").is_file()
     assert results["oracle"]["overall"]["ALL"]["SR"]["mean"] == 100.0
+    assert "Failed episodes" in out and results["oracle"]["failures"]["wrong_done"]["mean"] == 0
