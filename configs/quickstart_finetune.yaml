@@ -1,8 +1,9 @@
 # The quickstart's second stage (`make quickstart` = `gmn quickstart`, which passes the DAgger run's
-# best checkpoint as algo.init_weights): PPO on the success reward with the expert's labels as an
-# auxiliary loss, 51.2 k env steps (≈ 4 min on 2 cores), same data and model. By hand:
+# best checkpoint as algo.init_weights): PPO on the success reward alone, 102.4 k env steps (≈ 4 min on
+# 2 cores), same data and model. By hand:
 #   gmn fit --config configs/quickstart_finetune.yaml --model.algo.init_weights <a DAgger best-*.ckpt>
-# Measured (docs/training.md, "RL fine-tune"): two fine-tunes of two DAgger runs, +4 to +7 test SR sampled.
+# Measured (docs/training.md, "RL fine-tune"): without the expert's labels as an auxiliary loss the
+# premature Done falls by half; val SR 76.0 -> 86.3 from the same DAgger checkpoint.
 seed_everything: 0
 trainer:
   max_epochs: -1                  # training stops on model.algo.total_env_steps
@@ -33,7 +34,7 @@ model:
     init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # gmn quickstart passes the DAgger run's best checkpoint
     num_envs: 16
     rollout_steps: 16
-    total_env_steps: 102400         # 4 validations; on the 192 val episodes 51.2 k gave 63-66 SR, 77-205 k 68-73 (docs/training.md)
+    total_env_steps: 102400         # 4 validations of 192 val episodes (docs/training.md, "The PPO stage's budget")
     lr: 0.0002
     gamma: 0.99
     gae_lambda: 0.95
@@ -41,8 +42,8 @@ model:
     entropy_coef: 0.005
     ppo_epochs: 2
     max_grad_norm: 10.0
-    imitation_coef: 0.5
-    imitation_target: optimal_set
+    imitation_coef: 0.0              # no expert labels: at 0.5 their Done at the 1.5 m boundary, which the box
+                                     # alone does not show, fought the reward (val 76.0 vs 86.3, docs/training.md)
   env:
     data_dir: data/quickstart
     synth_scenes_per_type: 10
