@@ -99,6 +99,7 @@ def _aggregate(run_summaries: list[dict]) -> dict:
     for b in buckets:
         out["overall"][b] = {"SR": agg(lambda r: r["overall"][b]["SR"]), "SPL": agg(lambda r: r["overall"][b]["SPL"]),
                              "n": run_summaries[0]["overall"][b]["n"]}
+    out["failures"] = {k: agg(lambda r: r["failures"][k]) for k in run_summaries[0].get("failures", {})}
     for group in ("room_type", "target"):
         out[group] = {}
         for key in run_summaries[0][group]:
@@ -130,37 +131,35 @@ def run_test(policy, env: EnvConfig, evaluation: EvalConfig, run_dir: Path, chec
     set to val) of ``env.data_dir``; write ``<run_dir>/<split>_results.json`` (+ .csv, .md).
     ``logger``: a WandbLogger also gets the numbers (test split only)."""
     ev, config = evaluation, policy.config
-    split = ev.split
-    kwargs = eval_env_kwargs(env, split, config.vocabulary)
+    kwargs = eval_env_kwargs(env, ev.split, config.vocabulary)
     per_method = {}
     for name, agent, greedy in evaluation_rows(policy, ev.greedy):
         deterministic = greedy or isinstance(agent, OracleAgent)
         runs = []
         for r in range(ev.runs):
-            s = evaluate_split(agent, kwargs, env.data_dir, split, ev.test_episodes_per_room_type, greedy,
+            s = evaluate_split(agent, kwargs, env.data_dir, ev.split, ev.test_episodes_per_room_type, greedy,
                                ev.num_envs, ev.episode_seed, device, vocabulary=config.vocabulary, run_seed=r)
             s["failures"] = failure_counts(s.pop("episodes"))
             runs.append(s)
             if deterministic:
                 runs.extend([s] * (ev.runs - 1))  # greedy / oracle runs are identical: do not re-run them
                 break
-        failures = {k: dict(zip(("mean", "std"), mean_std([r["failures"][k] for r in runs]))) for k in runs[0]["failures"]}
-        per_method[name] = {**_aggregate(runs), "failures": failures, "runs": runs}
+        per_method[name] = {**_aggregate(runs), "runs": runs}
     results = {
         "checkpoint": checkpoint,
         "data_dir": env.data_dir,
-        "split": split,
+        "split": ev.split,
         "runs": ev.runs,
         "greedy": ev.greedy,
         "episodes": per_method["ours"]["overall"]["ALL"]["n"],
         "model_config": asdict(config),
         **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"
     }
-    atomic_write_text(run_dir / f"{split}_results.json", json.dumps(results, indent=2, default=float))
+    atomic_write_text(run_dir / f"{ev.split}_results.json", json.dumps(results, indent=2, default=float))
     from gmn.eval.run_results import write_run_tables
 
     write_run_tables(results, run_dir)  # <split>_results.csv and .md (paper Tables II-III shape) beside the JSON
-    if split == "test":
+    if ev.split == "test":
         _log_wandb(logger, results)
     return results
 
