@@ -1,7 +1,8 @@
 """`gmn test` and periodic validation: fixed episode lists, repeated runs, the baseline rows.
 
-Results land in ``<run_dir>/test_results.json`` (``val_results.json`` with ``evaluation.split: val``):
-SR/SPL per bucket, room type and target, mean ± std over the runs, how the failed episodes ended, for the trained policy ("ours"; plus "ours_greedy", argmax actions, when the
+Results land in ``<run_dir>/test_results.json`` (``val_results.json`` with ``evaluation.split:
+val``): SR/SPL per bucket, room type and target, mean ± std over the runs, and how the failed
+episodes ended, for the trained policy ("ours"; plus "ours_greedy", argmax actions, when the
 evaluation samples) and for the baselines of ``gmn.eval.baselines`` ("random", "rule", "oracle")
 on the same episodes.
 """
