@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, object] = {
     "export": "gmn.export.onnx_export:export",
     "edge-sim": "gmn.edge_sim:edge_sim",
     "report": "gmn.eval.report:report",
+    "study": "gmn.study:study",
     "trajectories": "gmn.eval.trajectory:trajectories",
     "complexity": "gmn.eval.complexity:complexity",
 }

@@ -24,7 +24,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "train": (("gmn.train",), BELOW_EVAL + ("rl", "eval")),
     "export": (("gmn.export",), BELOW_EVAL + ("edge",)),
     "edge_sim": (("gmn.edge_sim",), BELOW_EVAL + ("eval", "edge")),
-    "commands": (("gmn.cli", "gmn.quickstart"), BELOW_EVAL + ("rl", "eval", "train", "export", "edge_sim", "edge")),
+    "commands": (("gmn.cli", "gmn.quickstart", "gmn.study"), BELOW_EVAL + ("rl", "eval", "train", "export", "edge_sim", "edge")),
     "edge": (("gmn_edge",), ()),
 }
 

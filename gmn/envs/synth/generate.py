@@ -20,11 +20,13 @@ gives the same bytes.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
 import time
 import zlib
+from contextlib import contextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -80,6 +82,7 @@ def make_splits(scenes_per_type: int) -> dict[str, list[int]]:
 
 
 MARKER = ".gmn-synth.json"
+LOCK = ".gmn-synth.lock"  # held while a process generates into the folder
 """Written into ``out`` before anything else: this folder is the generator's to write into."""
 
 
@@ -87,7 +90,7 @@ def _generated_by_us(entry: Path) -> bool:
     """An entry the generator writes (for folders made before the marker existed)."""
     name = entry.name
     if entry.is_file():
-        return name == "splits.json" or (name.startswith("episodes_") and name.endswith(".json"))
+        return name in ("splits.json", LOCK) or (name.startswith("episodes_") and name.endswith(".json"))
     if name.startswith(".FloorPlan") and name.endswith(".tmp"):
         return True
     meta = entry / "metadata.json"
@@ -119,6 +122,18 @@ def claim_output_folder(root: Path) -> None:
     root.mkdir(parents=True, exist_ok=True)
     _write_json(root / MARKER, {"generator": _generator_version(),
                                 "note": "made by gmn data synth; the generator may write into this folder"})
+
+
+@contextmanager
+def generation_lock(root: Path):
+    """Hold ``root``'s generation lock: a second process generating into the same folder (two runs
+    of a study starting on a fresh machine) waits here instead of writing the same scene files."""
+    with open(root / LOCK, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _write_json(path: Path, obj) -> None:
@@ -309,8 +324,19 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
     splits = make_splits(scenes_per_type)
     root = Path(out)
     claim_output_folder(root)
-    _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
-                                       for s, ks in splits.items()})
+    with generation_lock(root):
+        stats = _generate(root, types, scenes_per_type, seed, vocab, images, room_size, batch_size, precision,
+                          device, backbone_seed, progress)
+        # Written last: a reader that finds splits.json finds every scene it lists finished.
+        _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
+                                           for s, ks in splits.items()})
+    return stats
+
+
+def _generate(root: Path, types: list[str], scenes_per_type: int, seed: int, vocab, images: bool,
+              room_size: tuple[float, float] | None, batch_size: int, precision: str, device: str,
+              backbone_seed: int, progress: bool) -> list[dict]:
+    """Write every scene of ``types`` × ``scenes_per_type`` not yet finished (under the lock)."""
     todo = [(f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}", t) for t in types for k in range(1, scenes_per_type + 1)]
     todo = [(n, t) for n, t in todo if not (root / n / "metadata.json").is_file()]
     if not todo:

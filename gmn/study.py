@@ -1,0 +1,463 @@
+"""``gmn study``: a grid of configs × seeds from one YAML, resumable, each run ending in ``gmn test``.
+
+    gmn study --config configs/studies/ablations.yaml            # run (or resume) the grid
+    gmn study --config configs/studies/ablations.yaml --dry_run true   # the plan: done / pending
+
+A run is one (row, seed): the recipe's stages (``gmn fit`` configs, each later stage starting from
+the previous stage's best checkpoint as ``algo.init_weights``) with the row's overlay configs merged
+into every stage, then ``gmn test`` on the last stage's best checkpoint. Layout (docs/studies.md)::
+
+    <out>/study.yaml              the spec as run          <out>/study.json   plan, status, commit
+    <out>/<row>/seed<k>/run.json  stages, walls, commit    <out>/<row>/seed<k>/stage<i>.yaml / .log
+    <out>/<row>/seed<k>/stage<i>/ the stage's logs and checkpoints
+    <out>/<row>/seed<k>/test_results.json   written last: its presence marks the run done
+
+A killed study resumes: a done run is skipped, a finished stage is not trained again, a stage cut
+short continues from its ``last.ckpt`` (``gmn fit --ckpt_path``). A run whose spec (recipe, overlays,
+args, seed) changed since it started is refused rather than mixed. Each stage runs as its own
+``gmn`` process, so a crash ends one run, not the study; ``workers`` runs go side by side.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+SPEC_KEYS = {"name", "out", "recipe", "seeds", "rows", "args", "test_args", "workers", "threads_per_worker"}
+_ROW_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+class StudyError(ValueError):
+    """A study spec or study folder that cannot be run as asked; the message says what to change."""
+
+
+@dataclass
+class Stage:
+    config: str  # a `gmn fit` YAML
+    args: list[str] = field(default_factory=list)  # extra `gmn fit` arguments for this stage only
+
+
+@dataclass
+class StudySpec:
+    name: str
+    out: Path
+    recipe: list[Stage]
+    seeds: list[int]
+    rows: dict[str, list[str]]  # row name -> overlay YAMLs merged into every stage, in order
+    args: list[str] = field(default_factory=list)  # extra `gmn fit` arguments for every stage
+    test_args: list[str] = field(default_factory=list)  # extra `gmn test` arguments
+    workers: int = 1
+    threads_per_worker: int = 0  # OMP/MKL threads per run; 0 = torch's default
+    path: Optional[Path] = None
+
+
+def _str_list(value: Any, where: str) -> list[str]:
+    if value is None:
+        return []
+    if not isinstance(value, list) or not all(isinstance(v, (str, int, float)) for v in value):
+        raise StudyError(f"{where}: expected a list of strings, got {value!r}")
+    return [str(v) for v in value]
+
+
+def load_spec(path: str | os.PathLike) -> StudySpec:
+    """Read and validate a study YAML (every problem names the key and what was expected)."""
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise StudyError(f"study config {str(p)!r}: no such file")
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise StudyError(f"study config {p}: YAML syntax error: {e}") from None
+    if not isinstance(raw, dict):
+        raise StudyError(f"study config {p}: expected a mapping with keys {sorted(SPEC_KEYS)}, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - SPEC_KEYS)
+    if unknown:
+        raise StudyError(f"study config {p}: unknown key(s) {unknown}; expected some of {sorted(SPEC_KEYS)}")
+    for key in ("out", "recipe", "seeds", "rows"):
+        if key not in raw:
+            raise StudyError(f"study config {p}: missing key {key!r}")
+    recipe = raw["recipe"]
+    if not isinstance(recipe, list) or not recipe:
+        raise StudyError(f"study config {p}: 'recipe' must be a non-empty list of `gmn fit` configs, got {recipe!r}")
+    stages = []
+    for i, s in enumerate(recipe):
+        if isinstance(s, str):
+            s = {"config": s}
+        if not isinstance(s, dict) or "config" not in s or set(s) - {"config", "args"}:
+            raise StudyError(f"study config {p}: recipe[{i}] must be a config path or {{config: PATH, args: [...]}}, "
+                             f"got {s!r}")
+        stages.append(Stage(str(s["config"]), _str_list(s.get("args"), f"study config {p}: recipe[{i}].args")))
+    seeds = raw["seeds"]
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise StudyError(f"study config {p}: 'seeds' must be a non-empty list of integers, got {seeds!r}")
+    if len(set(seeds)) != len(seeds):
+        raise StudyError(f"study config {p}: 'seeds' lists a seed twice: {seeds}")
+    rows = raw["rows"]
+    if not isinstance(rows, dict) or not rows:
+        raise StudyError(f"study config {p}: 'rows' must map row names to lists of overlay configs, got {rows!r}")
+    overlays = {}
+    for name, files in rows.items():
+        if not isinstance(name, str) or not _ROW_NAME.match(name):
+            raise StudyError(f"study config {p}: row name {name!r} must be letters, digits, '_', '-' or '.' "
+                             "(it names a folder)")
+        overlays[name] = _str_list(files, f"study config {p}: rows.{name}")
+    for cfg in [s.config for s in stages] + [f for fs in overlays.values() for f in fs]:
+        if not Path(cfg).is_file():
+            raise StudyError(f"study config {p}: config {cfg!r} not found (paths are relative to the working "
+                             f"directory, {os.getcwd()})")
+    workers, threads = raw.get("workers", 1), raw.get("threads_per_worker", 0)
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise StudyError(f"study config {p}: 'workers' must be an integer >= 1, got {workers!r}")
+    if not isinstance(threads, int) or isinstance(threads, bool) or threads < 0:
+        raise StudyError(f"study config {p}: 'threads_per_worker' must be an integer >= 0, got {threads!r}")
+    return StudySpec(name=str(raw.get("name") or p.stem), out=Path(str(raw["out"])), recipe=stages, seeds=seeds,
+                     rows=overlays, args=_str_list(raw.get("args"), f"study config {p}: args"),
+                     test_args=_str_list(raw.get("test_args"), f"study config {p}: test_args"),
+                     workers=workers, threads_per_worker=threads, path=p)
+
+
+# --------------------------------------------------------------------------- one run's configs
+
+def deep_merge(base: dict, over: dict) -> dict:
+    """``over`` merged into a copy of ``base``: mappings merge key by key, anything else replaces
+    (the same rule as several ``--config`` files on a LightningCLI command line)."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def _read_yaml(path: str) -> dict:
+    import yaml
+
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(data, dict):
+        raise StudyError(f"config {path}: expected a mapping, got {type(data).__name__}")
+    return data
+
+
+def stage_config(spec: StudySpec, i: int, row: str, seed: int, run_dir: Path) -> dict:
+    """Stage ``i``'s config for one run: the recipe stage, the row's overlays, the seed, and every
+    output path (``default_root_dir``, each logger's ``save_dir``) moved into ``run_dir/stage<i>``."""
+    cfg = _read_yaml(spec.recipe[i].config)
+    for f in spec.rows[row]:
+        cfg = deep_merge(cfg, _read_yaml(f))
+    stage_dir = str(run_dir / f"stage{i}")
+    cfg["seed_everything"] = seed
+    trainer = cfg.setdefault("trainer", {})
+    trainer["default_root_dir"] = stage_dir
+    loggers = trainer.get("logger")
+    for lg in (loggers if isinstance(loggers, list) else [loggers] if isinstance(loggers, dict) else []):
+        init = lg.setdefault("init_args", {})
+        if "save_dir" in init or "WandbLogger" in str(lg.get("class_path", "")):
+            init["save_dir"] = stage_dir
+        if "WandbLogger" in str(lg.get("class_path", "")):
+            init["name"] = f"{spec.name}-{row}-seed{seed}-stage{i}"
+    return cfg
+
+
+def spec_digest(spec: StudySpec, row: str, seed: int) -> str:
+    """What a run's result depends on (recipe, overlays and their contents, args, seed), hashed: a
+    resumed run must still be the same experiment."""
+    h = hashlib.sha256()
+    parts = [json.dumps({"recipe": [(s.config, s.args) for s in spec.recipe], "overlays": spec.rows[row],
+                         "args": spec.args, "test_args": spec.test_args, "seed": seed})]
+    parts += [Path(f).read_text() for f in [s.config for s in spec.recipe] + spec.rows[row]]
+    for part in parts:
+        h.update(part.encode())
+    return h.hexdigest()[:16]
+
+
+def git_commit(cwd: str | os.PathLike = ".") -> Optional[str]:
+    """HEAD's hash, with ``+dirty`` when tracked files differ from it; None outside a git checkout."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
+def best_checkpoint(stage_dir: Path) -> Path:
+    """The stage's best checkpoint by its ModelCheckpoint monitor (read from ``last.ckpt``), else ``last.ckpt``."""
+    import torch
+
+    lasts = sorted(stage_dir.rglob("last.ckpt"), key=lambda p: p.stat().st_mtime)
+    if not lasts:
+        raise StudyError(f"{stage_dir}: `gmn fit` wrote no last.ckpt")
+    ckpt = torch.load(lasts[-1], map_location="cpu", weights_only=False, mmap=True)
+    for key, state in (ckpt.get("callbacks") or {}).items():
+        if str(key).startswith("ModelCheckpoint") and isinstance(state, dict) and state.get("best_model_path"):
+            best = Path(state["best_model_path"])
+            if best.is_file():
+                return best
+    return lasts[-1]
+
+
+# --------------------------------------------------------------------------- running
+
+@dataclass
+class RunPlan:
+    row: str
+    seed: int
+    dir: Path
+
+    @property
+    def name(self) -> str:
+        return f"{self.row}/seed{self.seed}"
+
+    @property
+    def results(self) -> Path:
+        return self.dir / "test_results.json"
+
+    def info(self) -> dict:
+        p = self.dir / "run.json"
+        try:
+            return json.loads(p.read_text()) if p.is_file() else {}
+        except (OSError, json.JSONDecodeError):
+            return {}
+
+    def done(self) -> bool:
+        try:
+            return self.results.is_file() and isinstance(json.loads(self.results.read_text()), dict)
+        except (OSError, json.JSONDecodeError):
+            return False
+
+
+def plan(spec: StudySpec) -> list[RunPlan]:
+    """Seed-major order (every row at the first seed, then the next seed), so a study cut short
+    already holds whole tables at its first seeds."""
+    return [RunPlan(row, seed, spec.out / row / f"seed{seed}") for seed in spec.seeds for row in spec.rows]
+
+
+class _Runner:
+    """Runs the pending runs on ``workers`` threads, each driving `gmn` subprocesses."""
+
+    def __init__(self, spec: StudySpec, commit: Optional[str]) -> None:
+        self.spec, self.commit = spec, commit
+        self.lock = threading.Lock()
+        self.procs: set[subprocess.Popen] = set()
+        self.stopping = False
+
+    # -- one subprocess, logged and killable ---------------------------------------------------
+    def _call(self, argv: list[str], log: Path) -> int:
+        env = dict(os.environ)
+        if self.spec.threads_per_worker:
+            for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+                env[var] = str(self.spec.threads_per_worker)
+        with log.open("a") as f:
+            f.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} $ {' '.join(argv)}\n")
+            f.flush()
+            with self.lock:
+                if self.stopping:
+                    return -signal.SIGTERM
+                proc = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+                self.procs.add(proc)
+            try:
+                return proc.wait()
+            finally:
+                with self.lock:
+                    self.procs.discard(proc)
+
+    def stop(self) -> None:
+        with self.lock:
+            self.stopping = True
+            for p in self.procs:
+                try:
+                    os.killpg(p.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+
+    # -- one run ---------------------------------------------------------------------------------
+    def run(self, r: RunPlan) -> dict:
+        import yaml
+
+        from gmn.io import atomic_write_text
+
+        spec, t0 = self.spec, time.time()
+        r.dir.mkdir(parents=True, exist_ok=True)
+        info = r.info()
+        digest = spec_digest(spec, r.row, r.seed)
+        if info.get("spec_digest") not in (None, digest):
+            raise StudyError(f"{r.dir}: started with another recipe, overlays, args or seed (digest "
+                             f"{info['spec_digest']} vs {digest} now); move the folder away or give the study a new "
+                             "'out' — results of two experiments are not mixed")
+        info.update(row=r.row, seed=r.seed, spec_digest=digest, overlays=spec.rows[r.row], status="running")
+        info.setdefault("started", time.strftime("%Y-%m-%dT%H:%M:%S"))
+        info.setdefault("commits", [])
+        if self.commit not in info["commits"]:
+            info["commits"].append(self.commit)
+        stages = info.setdefault("stages", [])
+
+        def save() -> None:
+            atomic_write_text(r.dir / "run.json", json.dumps(info, indent=2))
+
+        save()
+        init_weights = None
+        for i, stage in enumerate(spec.recipe):
+            if i < len(stages) and stages[i].get("best") and Path(stages[i]["best"]).is_file():
+                init_weights = stages[i]["best"]  # finished in an earlier sitting
+                continue
+            cfg = stage_config(spec, i, r.row, r.seed, r.dir)
+            if init_weights is not None:
+                cfg.setdefault("model", {}).setdefault("algo", {})["init_weights"] = init_weights
+            cfg_path = r.dir / f"stage{i}.yaml"
+            atomic_write_text(cfg_path, yaml.safe_dump(cfg, sort_keys=False))
+            argv = [sys.executable, "-m", "gmn.cli", "fit", "--config", str(cfg_path), *spec.args, *stage.args]
+            lasts = sorted((r.dir / f"stage{i}").rglob("last.ckpt"), key=lambda p: p.stat().st_mtime)
+            if lasts:
+                argv += ["--ckpt_path", str(lasts[-1])]  # cut short in an earlier sitting: continue it
+            ts = time.time()
+            rc = self._call(argv, r.dir / f"stage{i}.log")
+            if rc != 0:
+                info["status"] = f"failed in stage {i} (exit {rc})"
+                save()
+                raise StudyError(f"{r.name}: stage {i} (`gmn fit --config {cfg_path}`) exited {rc}; see "
+                                 f"{r.dir / f'stage{i}.log'}")
+            init_weights = str(best_checkpoint(r.dir / f"stage{i}"))
+            entry = {"config": spec.recipe[i].config, "best": init_weights, "wall_s": round(time.time() - ts, 1)}
+            stages[i:i + 1] = [entry]
+            save()
+        ts = time.time()
+        argv = [sys.executable, "-m", "gmn.cli", "test", "--config", str(r.dir / f"stage{len(spec.recipe) - 1}.yaml"),
+                "--ckpt_path", init_weights, "--trainer.logger", "false", "--trainer.default_root_dir", str(r.dir),
+                *spec.test_args]
+        rc = self._call(argv, r.dir / "test.log")
+        if rc != 0 or not r.done():
+            info["status"] = f"failed in gmn test (exit {rc})"
+            save()
+            raise StudyError(f"{r.name}: `gmn test` exited {rc}; see {r.dir / 'test.log'}")
+        info.update(status="done", test_wall_s=round(time.time() - ts, 1),
+                    wall_s=round(sum(s["wall_s"] for s in stages) + time.time() - ts, 1),
+                    finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        save()
+        return info
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends the study as Ctrl-C does: children stopped, resumable
+
+
+def _fmt_s(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+def progress_line(runs: list[RunPlan], running: int, workers: int, failed: int = 0) -> str:
+    """``done/total`` and an ETA: the mean wall of the finished runs × pending runs / workers."""
+    done = [r for r in runs if r.done()]
+    walls = [float(r.info().get("wall_s")) for r in done if r.info().get("wall_s")]
+    left = len(runs) - len(done) - failed
+    eta = "–" if not walls else _fmt_s(sum(walls) / len(walls) * left / max(1, min(workers, left or 1)))
+    return (f"gmn study: {len(done)}/{len(runs)} runs done, {running} running"
+            + (f", {failed} failed" if failed else "") + f"; ETA {eta if left else '0m00s'}")
+
+
+def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = None, workers: Optional[int] = None,
+          dry_run: bool = False, report: bool = True) -> dict:
+    """Run (or resume) a grid of configs × seeds; every run ends with ``gmn test``; then ``gmn report``.
+
+    Args:
+        config: the study YAML (docs/studies.md): out, recipe, seeds, rows, args, test_args, workers.
+        out: the study folder (overrides the YAML's ``out``).
+        workers: runs side by side (overrides the YAML's ``workers``).
+        dry_run: print the plan (done / pending per run) and run nothing.
+        report: after the grid, render ``gmn report`` of the study folder into ``<out>/report``.
+    Returns:
+        {"out", "done", "total", "failed": [messages], "report": tables.md path or None}.
+    """
+    from gmn.io import atomic_write_text
+
+    try:
+        spec = load_spec(config)
+    except StudyError as e:
+        raise SystemExit(f"gmn study: {e}") from None
+    if out is not None:
+        spec.out = Path(out)
+    if workers is not None:
+        if workers < 1:
+            raise SystemExit(f"gmn study: --workers {workers}: expected an integer >= 1")
+        spec.workers = workers
+    runs = plan(spec)
+    commit = git_commit()
+    if dry_run:
+        print(f"gmn study {spec.name}: {len(runs)} runs ({len(spec.rows)} rows × {len(spec.seeds)} seeds) in {spec.out}")
+        for r in runs:
+            state = "done" if r.done() else r.info().get("status", "pending")
+            print(f"  {r.name:<28} {state}")
+        print(progress_line(runs, 0, spec.workers))
+        return {"out": str(spec.out), "done": sum(r.done() for r in runs), "total": len(runs), "failed": [], "report": None}
+
+    spec.out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(spec.path, spec.out / "study.yaml")
+    runner = _Runner(spec, commit)
+    failed: list[str] = []
+    pending = [r for r in runs if not r.done()]
+
+    def status(state: str) -> None:
+        atomic_write_text(spec.out / "study.json", json.dumps({
+            "name": spec.name, "config": str(spec.path), "commit": commit, "state": state,
+            "done": sum(r.done() for r in runs), "total": len(runs), "failed": failed,
+            "runs": {r.name: (r.info().get("status") or "pending") for r in runs}}, indent=2))
+
+    print(f"gmn study {spec.name}: {len(runs)} runs, {len(runs) - len(pending)} already done, {spec.workers} worker(s)"
+          f"{f' × {spec.threads_per_worker} thread(s)' if spec.threads_per_worker else ''}; commit {commit}", flush=True)
+    status("running")
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    pool = ThreadPoolExecutor(max_workers=spec.workers)
+    futures: dict[Future, RunPlan] = {}
+    try:
+        queue = list(pending)
+        while queue or futures:
+            while queue and len(futures) < spec.workers:
+                r = queue.pop(0)
+                print(f"gmn study: start {r.name} ({r.dir})", flush=True)
+                futures[pool.submit(runner.run, r)] = r
+            finished, _ = wait(list(futures), timeout=5.0, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                r = futures.pop(fut)
+                try:
+                    info = fut.result()
+                    print(f"gmn study: done {r.name} in {_fmt_s(info['wall_s'])}", flush=True)
+                except StudyError as e:
+                    failed.append(str(e))
+                    print(f"gmn study: FAILED {e}", flush=True)
+                print(progress_line(runs, len(futures), spec.workers, len(failed)), flush=True)
+                status("running")
+    except KeyboardInterrupt:
+        runner.stop()
+        pool.shutdown(wait=True, cancel_futures=True)
+        status("interrupted")
+        raise SystemExit(f"gmn study: interrupted; {sum(r.done() for r in runs)}/{len(runs)} runs done. Run the same "
+                         "command again to resume (a stage cut short continues from its last.ckpt).") from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        pool.shutdown(wait=False)
+    status("failed" if failed else "done")
+    tables = None
+    if report and any(r.done() for r in runs):
+        from gmn.eval.report import report as render
+
+        tables = render([str(spec.out)], out=str(spec.out / "report"))["tables"]
+    result = {"out": str(spec.out), "done": sum(r.done() for r in runs), "total": len(runs), "failed": failed,
+              "report": tables}
+    if failed:
+        raise SystemExit("gmn study: " + f"{len(failed)} run(s) failed (the others are kept; rerun to retry):\n  "
+                         + "\n  ".join(failed))
+    return result
