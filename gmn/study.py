@@ -195,13 +195,20 @@ def git_commit(cwd: str | os.PathLike = ".") -> Optional[str]:
 
 
 def best_checkpoint(stage_dir: Path) -> Path:
-    """The stage's best checkpoint by its ModelCheckpoint monitor (read from ``last.ckpt``), else ``last.ckpt``."""
+    """The finished stage's best checkpoint by its ModelCheckpoint monitor (read from ``last.ckpt``),
+    else ``last.ckpt``. StudyError when the stage stopped short of its ``total_env_steps`` (a fit
+    that got SIGTERM ends cleanly with exit 0: its checkpoint must not pass for a finished stage)."""
     import torch
 
     lasts = sorted(stage_dir.rglob("last.ckpt"), key=lambda p: p.stat().st_mtime)
     if not lasts:
         raise StudyError(f"{stage_dir}: `gmn fit` wrote no last.ckpt")
     ckpt = torch.load(lasts[-1], map_location="cpu", weights_only=False, mmap=True)
+    meta = ckpt.get("gmn") or {}
+    steps, total = meta.get("env_steps"), (meta.get("algo") or {}).get("total_env_steps")
+    if steps is None or total is None or int(steps) < int(total):
+        raise StudyError(f"{lasts[-1]}: the stage stopped at {steps} of {total} env steps; rerun the study to "
+                         "continue it from this checkpoint")
     for key, state in (ckpt.get("callbacks") or {}).items():
         if str(key).startswith("ModelCheckpoint") and isinstance(state, dict) and state.get("best_model_path"):
             best = Path(state["best_model_path"])
@@ -246,6 +253,10 @@ def plan(spec: StudySpec) -> list[RunPlan]:
     return [RunPlan(row, seed, spec.out / row / f"seed{seed}") for seed in spec.seeds for row in spec.rows]
 
 
+class _Stopped(Exception):
+    """The study is stopping (Ctrl-C / SIGTERM): the run ends without recording anything new."""
+
+
 class _Runner:
     """Runs the pending runs on ``workers`` threads, each driving `gmn` subprocesses."""
 
@@ -266,14 +277,17 @@ class _Runner:
             f.flush()
             with self.lock:
                 if self.stopping:
-                    return -signal.SIGTERM
+                    raise _Stopped()
                 proc = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
                 self.procs.add(proc)
             try:
-                return proc.wait()
+                rc = proc.wait()
             finally:
                 with self.lock:
                     self.procs.discard(proc)
+        if self.stopping:  # stopped by us: whatever it wrote is resumed, never taken as finished
+            raise _Stopped()
+        return rc
 
     def stop(self) -> None:
         with self.lock:
@@ -286,11 +300,9 @@ class _Runner:
 
     # -- one run ---------------------------------------------------------------------------------
     def run(self, r: RunPlan) -> dict:
-        import yaml
-
         from gmn.io import atomic_write_text
 
-        spec, t0 = self.spec, time.time()
+        spec = self.spec
         r.dir.mkdir(parents=True, exist_ok=True)
         info = r.info()
         digest = spec_digest(spec, r.row, r.seed)
@@ -303,17 +315,33 @@ class _Runner:
         info.setdefault("commits", [])
         if self.commit not in info["commits"]:
             info["commits"].append(self.commit)
-        stages = info.setdefault("stages", [])
+        info.setdefault("stages", [])
 
         def save() -> None:
             atomic_write_text(r.dir / "run.json", json.dumps(info, indent=2))
 
         save()
+        try:
+            return self._stages_and_test(r, info, save)
+        except _Stopped:
+            info["status"] = "interrupted"
+            save()
+            raise
+
+    def _stages_and_test(self, r: RunPlan, info: dict, save) -> dict:
+        import yaml
+
+        from gmn.io import atomic_write_text
+
+        spec, stages = self.spec, info["stages"]
         init_weights = None
         for i, stage in enumerate(spec.recipe):
             if i < len(stages) and stages[i].get("best") and Path(stages[i]["best"]).is_file():
-                init_weights = stages[i]["best"]  # finished in an earlier sitting
-                continue
+                try:  # finished in an earlier sitting (checked again: its last.ckpt reached the budget)
+                    init_weights = str(best_checkpoint(r.dir / f"stage{i}"))
+                    continue
+                except StudyError:
+                    del stages[i:]
             cfg = stage_config(spec, i, r.row, r.seed, r.dir)
             if init_weights is not None:
                 cfg.setdefault("model", {}).setdefault("algo", {})["init_weights"] = init_weights
@@ -330,7 +358,12 @@ class _Runner:
                 save()
                 raise StudyError(f"{r.name}: stage {i} (`gmn fit --config {cfg_path}`) exited {rc}; see "
                                  f"{r.dir / f'stage{i}.log'}")
-            init_weights = str(best_checkpoint(r.dir / f"stage{i}"))
+            try:
+                init_weights = str(best_checkpoint(r.dir / f"stage{i}"))
+            except StudyError:
+                info["status"] = f"stage {i} stopped short"
+                save()
+                raise
             entry = {"config": spec.recipe[i].config, "best": init_weights, "wall_s": round(time.time() - ts, 1)}
             stages[i:i + 1] = [entry]
             save()
@@ -435,6 +468,8 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
                 try:
                     info = fut.result()
                     print(f"gmn study: done {r.name} in {_fmt_s(info['wall_s'])}", flush=True)
+                except _Stopped:
+                    continue
                 except StudyError as e:
                     failed.append(str(e))
                     print(f"gmn study: FAILED {e}", flush=True)

@@ -3,7 +3,8 @@
     gmn report --runs 'runs/**/test_results.json' --out reports/ablations
     gmn report --runs runs/full,runs/ls_gs --out reports/ablations
 
-Writes into ``out``: ``tables.md`` (Tables II–V, other runs, sources, skipped runs), ``tables.csv``
+Writes into ``out``: ``tables.md`` (Tables II–V with the paper's figures beside ours, other runs,
+the paper's claims with a verdict each (``claims.json``; docs/studies.md), sources, skipped runs), ``tables.csv``
 (one line per cell, long format), ``fig5_sr_vs_relation_variance.{png,svg}``,
 ``fig4_memory_length.{png,svg}`` (when a row was run at two or more T) and
 ``learning_curves.{png,svg}`` (when the runs' Lightning ``metrics.csv`` can be found). A run that
@@ -31,7 +32,7 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
         memory_length: only runs with this T fill the tables (a T sweep still feeds Fig. 4).
         figures: also draw the figures.
     Returns:
-        {"tables": path, "csv": path, "figures": [paths], "runs": n, "skipped": [reasons]}.
+        {"tables": path, "csv": path, "figures": [paths], "runs": n, "skipped": [reasons], "claims": [verdicts]}.
     """
     from gmn.io import atomic_write_text
 
@@ -53,7 +54,11 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
     md = ["# gmn report", "", f"{len(loaded)} run(s). Cells: mean ± std over the repeated evaluation runs of a "
           "results file (over training runs when several fill one row); – : no such run / no episode in "
           "the bucket.", ""]
-    for t in tables:
+    from gmn.eval.claims import claims, table_claims
+    from gmn.eval.tables import select_runs
+
+    verdicts = claims(select_runs(loaded, memory_length)[0], loaded)
+    for t in [*tables[:-1], table_claims(verdicts), tables[-1]]:  # the claims before the sources
         md.append(t.markdown())
     if notes:
         md += ["### Notes", ""] + notes + [""]
@@ -90,6 +95,8 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
     atomic_write_text(md_path, "\n".join(md))
     atomic_write_text(csv_path, to_csv((r for t in tables for r in t.records), CSV_FIELDS))
     atomic_write_text(out_dir / "fits.json", json.dumps(fits, indent=2))
+    atomic_write_text(out_dir / "claims.json", json.dumps(verdicts, indent=2))
     print("\n".join(md))
     print(f"gmn report: {md_path}, {csv_path}" + (f", {len(figs)} figure files" if figs else ""))
-    return {"tables": str(md_path), "csv": str(csv_path), "figures": figs, "runs": len(loaded), "skipped": errors}
+    return {"tables": str(md_path), "csv": str(csv_path), "figures": figs, "runs": len(loaded), "skipped": errors,
+            "claims": verdicts}

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from gmn.eval import paper
 from gmn.eval.metrics import BUCKETS, mean_std
 from gmn.eval.run_results import METHOD_LABELS, RESULTS_FILE, format_mean_std
 from gmn.models.config import ModelConfig
@@ -352,6 +353,7 @@ def table_comparison(selected: dict) -> Table:
     benches = sorted(selected)
     header = ["Method"] + [f"{_short(b)} {col}" for b in benches
                            for col in ("SR ALL (%)", "SPL ALL (%)", "SR L≥5 (%)", "SPL L≥5 (%)")]
+    header.append("Paper, AI2-THOR (SR / SPL ALL, SR / SPL L≥5)")
     t = Table("table2_comparison", "Table II — comparison (SR / SPL, mean ± std over evaluation runs)", header, [])
     keys = [(m, METHOD_LABELS[m]) for m in BASELINE_ROWS] + [(k, ROWS[k].label) for k in ("baseline", "transformer", "ls_gs", "full")]
     for key, label in keys:
@@ -363,7 +365,11 @@ def table_comparison(selected: dict) -> Table:
                 c = metric_cell(rs, method, bucket, metric) if rs else MISSING
                 line.append(c.fmt())
                 t.records.append(_record(t.name, b, key, label, method, bucket, metric, c, rs))
+        p = paper.TABLE2.get(key)
+        line.append("–" if p is None else f"{p[0]:.2f} / {p[1]:.2f}, {p[2]:.2f} / {p[3]:.2f}")
         t.rows.append(line)
+    t.notes.append("Paper: the paper's Table II on AI2-THOR (its Baseline row is [Zhu 2017]; it reports no SR for the "
+                   "Transformer variant, only its speed in Table I). ")
     t.notes.append("Baseline is this project's no-graph variant (Table IV row 1), the paper's Baseline row "
                    "[Zhu 2017] in spirit. Random (uniform actions), Rule agent (reads only the target's "
                    "detection: turn, centre, walk, Done) and Shortest-path oracle (the offline graph's "
@@ -403,30 +409,37 @@ def table_ablation(selected: dict, bench: str) -> Table:
     """Paper Table IV: Group I (LS / GS / TS) and Group II (edge priors, orders), ALL / L≥5."""
     rows = selected[bench]
     t = Table("table4_ablation", f"Table IV — ablations, {_short(bench)} (ALL / L≥5)",
-              ["ID", "Group", "LS", "GS", "TS", "Method", "SR ALL / L≥5 (%)", "SPL ALL / L≥5 (%)"], [])
+              ["ID", "Group", "LS", "GS", "TS", "Method", "SR ALL / L≥5 (%)", "SPL ALL / L≥5 (%)",
+               "Paper SR ALL / L≥5 (%)"], [])
     ck = {True: "✓", False: ""}
     group1 = [("1", "baseline", (False, False, False)), ("2", "ls", (True, False, False)),
               ("3", "ls_gs", (True, True, False)), ("4", "full", (True, True, True))]
     for i, key, (ls, gs, ts) in group1:
         rs, label = rows.get(key, []), ROWS[key].label
         t.rows.append([i, "I", ck[ls], ck[gs], ck[ts], label, _two(rs, "SR", t.name, bench, key, label, t.records),
-                       _two(rs, "SPL", t.name, bench, key, label, t.records)])
+                       _two(rs, "SPL", t.name, bench, key, label, t.records), _paper4(key)])
     group2 = [("5", "fr_edges"), ("6", "lr_edges"), ("7", "fllm_edges"), ("8", "ro_gs"), ("9", "cp_ts"),
               ("10", "full"), ("+", "degree_gs")]
     for i, key in group2:
         rs, label = rows.get(key, []), ROWS[key].label
         t.rows.append([i, "II", "", "", "", label if key != "full" else "Ours (full)",
                        _two(rs, "SR", t.name, bench, key, label, t.records),
-                       _two(rs, "SPL", t.name, bench, key, label, t.records)])
+                       _two(rs, "SPL", t.name, bench, key, label, t.records), _paper4(key)])
+    t.notes.append("Cells: mean ± std over seeds (one value per training run) when a row has several runs.")
     t.notes.append("Row + (degree order, Graph-Mamba's heuristic) is not in the paper; configs/ablations/degree_order.yaml.")
     return t
+
+
+def _paper4(key: str) -> str:
+    p = paper.TABLE4.get(key)
+    return "–" if p is None else f"{p[0]:.2f} / {p[1]:.2f}"
 
 
 def table_ordering_noise(selected: dict, bench: str, num_nodes: int | None) -> Table:
     """Paper Table V: top-k ordered nodes and noisy priors, SR / SPL on ALL."""
     rows = selected[bench]
     t = Table("table5_ordering_noise", f"Table V — ordering and prior noise, {_short(bench)} (ALL)",
-              ["Setting", "SR (%)", "SPL (%)"], [])
+              ["Setting", "SR (%)", "SPL (%)", "Paper SR (%)", "Paper SPL (%)"], [])
     all_label = f"All-{num_nodes} ordered nodes" if num_nodes else "All ordered nodes"
     for key in ("top5", "top10", "top15", "top20", "full", "noise10", "noise20", "noise30"):
         rs = rows.get(key, [])
@@ -439,6 +452,8 @@ def table_ordering_noise(selected: dict, bench: str, num_nodes: int | None) -> T
             c = metric_cell(rs, "ours", "ALL", metric) if rs else MISSING
             t.records.append(_record(t.name, bench, key, label, "ours", "ALL", metric, c, rs))
             line.append(c.fmt())
+        p = paper.TABLE5.get(key)
+        line += ["–", "–"] if p is None else [f"{p[0]:.2f} ± {p[1]:.2f}", f"{p[2]:.2f} ± {p[3]:.2f}"]
         t.rows.append(line)
     return t
 

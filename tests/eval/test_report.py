@@ -57,7 +57,7 @@ def test_report_from_two_real_runs(two_runs, tmp_path):
     assert f"| {cell(ls_gs, 'ours', 'ALL', 'SR')} / {cell(ls_gs, 'ours', 'L>=5', 'SR')} |" in row3
     # rows without a run are "–", never a number
     row1 = next(line for line in lines if line.startswith("| 1 | I |"))
-    assert row1.endswith("| – / – | – / – |")
+    assert row1.endswith("| – / – | – / – | 63.83 / 52.45 |")  # ours empty; the paper column is the paper's
     random_row = next(line for line in lines if line.startswith("| Random |"))
     assert cell(full, "random", "ALL", "SR") in random_row  # Random from the full model's run
     assert "Table II" in md and "Table III" in md and "Table V" in md and "Sources" in md

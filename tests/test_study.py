@@ -1,0 +1,142 @@
+"""gmn study: the spec is validated, every run gets its own folder and config, a finished grid is not
+run again, a killed study resumes from its last checkpoint, and the report has the claims."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gmn.study import StudyError, load_spec, plan, stage_config, study
+
+ROOT = Path(__file__).resolve().parents[1]
+DEBUG = str(ROOT / "configs" / "debug.yaml")
+LS_GS = str(ROOT / "configs" / "ablations" / "table4_3_ls_gs.yaml")
+
+
+def write_spec(path: Path, **over) -> Path:
+    spec = {"name": "t", "out": str(path.parent / "out"), "recipe": [DEBUG], "seeds": [0], "rows": {"full": []}}
+    spec.update(over)
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"rowz": {}}, "unknown key(s) ['rowz']"),
+    ({"recipe": ["configs/nope.yaml"]}, "config 'configs/nope.yaml' not found"),
+    ({"recipe": []}, "'recipe' must be a non-empty list"),
+    ({"seeds": [0, 0]}, "lists a seed twice"),
+    ({"seeds": ["a"]}, "'seeds' must be a non-empty list of integers"),
+    ({"rows": {"a/b": []}}, "row name 'a/b'"),
+    ({"rows": {"x": ["missing.yaml"]}}, "config 'missing.yaml' not found"),
+    ({"workers": 0}, "'workers' must be an integer >= 1"),
+])
+def test_a_bad_spec_names_the_key_and_what_was_expected(tmp_path, over, message):
+    with pytest.raises(StudyError, match=None) as e:
+        load_spec(write_spec(tmp_path / "s.yaml", **over))
+    assert message in str(e.value)
+
+
+def test_each_run_has_its_own_folders_seed_and_overlays(tmp_path):
+    spec = load_spec(write_spec(tmp_path / "s.yaml", seeds=[0, 3], rows={"full": [], "ls_gs": [LS_GS]}))
+    runs = plan(spec)
+    assert [r.name for r in runs] == ["full/seed0", "ls_gs/seed0", "full/seed3", "ls_gs/seed3"]  # seed-major
+    r = runs[3]
+    cfg = stage_config(spec, 0, r.row, r.seed, r.dir)
+    assert cfg["seed_everything"] == 3
+    assert cfg["model"]["config"]["temporal_scan"] is False  # the overlay, merged into the stage
+    assert cfg["model"]["config"]["d_model"] == 16  # the stage's own fields kept
+    assert cfg["trainer"]["default_root_dir"] == str(r.dir / "stage0")
+    assert all(lg["init_args"]["save_dir"] == str(r.dir / "stage0") for lg in cfg["trainer"]["logger"])
+
+
+def _progress_text(s: str) -> list[str]:
+    return [line for line in s.splitlines() if line.startswith("gmn study:")]
+
+
+def test_study_runs_the_grid_skips_done_runs_and_reports(tiny_bench, tmp_path, capsys):
+    spec_path = write_spec(
+        tmp_path / "s.yaml", seeds=[0, 1], rows={"full": [], "ls_gs": [LS_GS]}, workers=2, threads_per_worker=1,
+        recipe=[DEBUG, {"config": DEBUG, "args": ["--model.algo.algorithm=ppo"]}],
+        args=[f"--model.env.data_dir={tiny_bench}", "--trainer.enable_progress_bar=false"],
+        test_args=["--model.evaluation.test_episodes_per_room_type=2", "--model.evaluation.runs=2"])
+    out = study(str(spec_path))
+    assert (out["done"], out["total"], out["failed"]) == (4, 4, [])
+    printed = _progress_text(capsys.readouterr().out)
+    assert any("4/4 runs done" in line and "ETA 0m00s" in line for line in printed), printed
+    run = tmp_path / "out" / "ls_gs" / "seed1"
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "done" and len(info["stages"]) == 2 and info["seed"] == 1
+    stage1 = yaml.safe_load((run / "stage1.yaml").read_text())
+    assert stage1["model"]["algo"]["init_weights"] == info["stages"][0]["best"]  # chained stages
+    res = json.loads((run / "test_results.json").read_text())
+    assert res["model_config"]["temporal_scan"] is False and res["checkpoint"] == info["stages"][1]["best"]
+    md = Path(out["report"]).read_text()
+    assert "The paper's claims" in md and "TS improves on LS + GS" in md
+    assert len(json.loads((tmp_path / "out" / "report" / "claims.json").read_text())) == 12
+
+    # Done runs are skipped; a run without its test results runs only `gmn test` again.
+    (tmp_path / "out" / "full" / "seed0" / "test_results.json").unlink()
+    stamps = {p: p.stat().st_mtime for p in (tmp_path / "out").rglob("stage*.log")}
+    out = study(str(spec_path))
+    assert out["done"] == 4
+    assert stamps == {p: p.stat().st_mtime for p in (tmp_path / "out").rglob("stage*.log")}
+    assert (tmp_path / "out" / "full" / "seed0" / "test.log").read_text().count("$ ") == 2
+
+    # A changed recipe is refused for a run that started under the old one.
+    (tmp_path / "out" / "full" / "seed0" / "test_results.json").unlink()
+    spec = yaml.safe_load(spec_path.read_text())
+    spec["args"].append("--model.algo.lr=0.01")
+    spec_path.write_text(yaml.safe_dump(spec))
+    with pytest.raises(SystemExit, match="started with another recipe"):
+        study(str(spec_path))
+
+
+def test_a_killed_study_resumes_the_cut_stage_from_its_last_checkpoint(tiny_bench, tmp_path):
+    spec_path = write_spec(
+        tmp_path / "s.yaml", threads_per_worker=1,
+        args=[f"--model.env.data_dir={tiny_bench}", "--trainer.enable_progress_bar=false",
+              "--model.algo.total_env_steps=2400", "--trainer.val_check_interval=1000"],
+        test_args=["--model.evaluation.test_episodes_per_room_type=2", "--model.evaluation.runs=1"])
+    stage = tmp_path / "out" / "full" / "seed0" / "stage0"
+    proc = subprocess.Popen([sys.executable, "-m", "gmn.cli", "study", "--config", str(spec_path)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 120
+    while not list(stage.rglob("last.ckpt")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert list(stage.rglob("last.ckpt")), "no periodic last.ckpt within 120 s"
+    proc.send_signal(signal.SIGTERM)
+    text = proc.communicate(timeout=60)[0]
+    assert proc.returncode != 0 and "interrupted" in text, text
+    assert not (tmp_path / "out" / "full" / "seed0" / "test_results.json").exists()
+    log = stage.parent / "stage0.log"
+    size = log.stat().st_size
+    time.sleep(1.0)
+    assert log.stat().st_size == size  # the fit child was stopped with the study
+    out = study(str(spec_path), report=False)
+    assert out["done"] == 1
+    attempts = [line for line in log.read_text().splitlines() if line.startswith("# ")]
+    assert len(attempts) == 2 and "--ckpt_path" in attempts[1] and "--ckpt_path" not in attempts[0]
+
+
+def test_a_stage_that_stopped_short_of_its_budget_is_not_taken_as_finished(tmp_path):
+    import torch
+
+    from gmn.study import best_checkpoint
+
+    d = tmp_path / "stage0" / "csv" / "version_0" / "checkpoints"
+    d.mkdir(parents=True)
+    best = d / "best-step=4.ckpt"
+    torch.save({}, best)
+    cb = {"ModelCheckpoint{'monitor': 'val/SR'}": {"best_model_path": str(best)}}
+    torch.save({"gmn": {"env_steps": 64, "algo": {"total_env_steps": 128}}, "callbacks": cb}, d / "last.ckpt")
+    with pytest.raises(StudyError, match="stopped at 64 of 128 env steps"):
+        best_checkpoint(tmp_path / "stage0")
+    torch.save({"gmn": {"env_steps": 128, "algo": {"total_env_steps": 128}}, "callbacks": cb}, d / "last.ckpt")
+    assert best_checkpoint(tmp_path / "stage0") == best
