@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-SPEC_KEYS = {"name", "out", "recipe", "seeds", "rows", "args", "test_args", "workers", "threads_per_worker"}
+SPEC_KEYS = {"name", "out", "recipe", "seeds", "rows", "args", "test_args", "workers", "threads_per_worker", "report"}
 _ROW_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -61,6 +61,7 @@ class StudySpec:
     test_args: list[str] = field(default_factory=list)  # extra `gmn test` arguments
     workers: int = 1
     threads_per_worker: int = 0  # OMP/MKL threads per run; 0 = torch's default
+    report_memory_length: Optional[int] = None  # the T whose runs fill the tables (a T sweep feeds Fig. 4)
     path: Optional[Path] = None
 
 
@@ -125,7 +126,11 @@ def load_spec(path: str | os.PathLike) -> StudySpec:
         raise StudyError(f"study config {p}: 'workers' must be an integer >= 1, got {workers!r}")
     if not isinstance(threads, int) or isinstance(threads, bool) or threads < 0:
         raise StudyError(f"study config {p}: 'threads_per_worker' must be an integer >= 0, got {threads!r}")
-    return StudySpec(name=str(raw.get("name") or p.stem), out=Path(str(raw["out"])), recipe=stages, seeds=seeds,
+    rep = raw.get("report") or {}
+    if not isinstance(rep, dict) or set(rep) - {"memory_length"} or not isinstance(rep.get("memory_length", 1), int):
+        raise StudyError(f"study config {p}: 'report' must be {{memory_length: T}} (the T whose runs fill the "
+                         f"tables), got {rep!r}")
+    return StudySpec(name=str(raw.get("name") or p.stem), report_memory_length=rep.get("memory_length"), out=Path(str(raw["out"])), recipe=stages, seeds=seeds,
                      rows=overlays, args=_str_list(raw.get("args"), f"study config {p}: args"),
                      test_args=_str_list(raw.get("test_args"), f"study config {p}: test_args"),
                      workers=workers, threads_per_worker=threads, path=p)
@@ -489,7 +494,7 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
     if report and any(r.done() for r in runs):
         from gmn.eval.report import report as render
 
-        tables = render([str(spec.out)], out=str(spec.out / "report"))["tables"]
+        tables = render([str(spec.out)], out=str(spec.out / "report"), memory_length=spec.report_memory_length)["tables"]
     result = {"out": str(spec.out), "done": sum(r.done() for r in runs), "total": len(runs), "failed": failed,
               "report": tables}
     if failed:

@@ -3,7 +3,7 @@
 #   gmn report --runs runs/studies/ablations --out docs/results/ablations
 # One shared recipe for every row: the quickstart's (DAgger 300 k env steps, then PPO 102.4 k; chosen
 # on val scenes, docs/training.md). A row changes only the paper's switches (configs/ablations/*.yaml).
-# Budget: ≈ 20 min per run on one core; 24 runs on 2 workers ≈ 5 h (docs/studies.md).
+# Budget: ≈ 25–30 min per run on one core; 30 runs on 2 workers ≈ 6–7 h over sittings (docs/studies.md).
 name: ablations
 out: runs/studies/ablations
 recipe:
@@ -19,6 +19,9 @@ rows:
   cp_ts: [configs/ablations/table4_9_current_to_past.yaml]  # row 9 (C-P temporal order; window memory)
   noise30: [configs/ablations/table5_noise30.yaml]          # Table V, 30 % noisy prior
   transformer: [configs/ablations/table1_transformer.yaml]  # Table I / II: Transformer in place of Mamba
+  full_T4: [configs/ablations/fig4_T4.yaml]                 # Fig. 4: T = 4 / 8 (full) / 16
+  full_T16: [configs/ablations/fig4_T16.yaml]
 test_args: [--model.evaluation.test_episodes_per_room_type=50]   # 200 test episodes × 3 runs (+ greedy)
+report: {memory_length: 8}                                  # the tables use T = 8; the T sweep feeds Fig. 4
 workers: 2
 threads_per_worker: 1

@@ -22,7 +22,7 @@ EXPECTED_ROWS = {
     "table4_7_fixed_llm_edges": "fllm_edges", "table4_8_random_order": "ro_gs", "table4_9_current_to_past": "cp_ts",
     "degree_order": "degree_gs", "table5_top5": "top5", "table5_top10": "top10", "table5_top15": "top15",
     "table5_top20": "top20", "table5_noise10": "noise10", "table5_noise20": "noise20", "table5_noise30": "noise30",
-    "table1_transformer": "transformer",
+    "table1_transformer": "transformer", "fig4_T4": "full", "fig4_T16": "full",  # T is not a row switch
 }
 
 
