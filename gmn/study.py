@@ -21,6 +21,7 @@ args, seed) changed since it started is refused rather than mixed. Each stage ru
 from __future__ import annotations
 
 import copy
+import fcntl
 import hashlib
 import json
 import os
@@ -443,7 +444,14 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         return {"out": str(spec.out), "done": sum(r.done() for r in runs), "total": len(runs), "failed": [], "report": None}
 
     spec.out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(spec.path, spec.out / "study.yaml")
+    lock = (spec.out / ".study.lock").open("a")
+    try:  # one study process per folder: two would train the same pending runs into the same folders
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise SystemExit(f"gmn study: another `gmn study` is running on {spec.out} (it holds {spec.out / '.study.lock'}); "
+                         "wait for it or stop it, then run this again") from None
+    if not (spec.out / "study.yaml").exists() or not (spec.out / "study.yaml").samefile(spec.path):
+        shutil.copyfile(spec.path, spec.out / "study.yaml")
     runner = _Runner(spec, commit)
     failed: list[str] = []
     pending = [r for r in runs if not r.done()]
@@ -489,6 +497,7 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
     finally:
         signal.signal(signal.SIGTERM, previous)
         pool.shutdown(wait=False)
+        lock.close()  # releases the folder lock
     status("failed" if failed else "done")
     tables = None
     if report and any(r.done() for r in runs):

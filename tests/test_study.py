@@ -140,3 +140,14 @@ def test_a_stage_that_stopped_short_of_its_budget_is_not_taken_as_finished(tmp_p
         best_checkpoint(tmp_path / "stage0")
     torch.save({"gmn": {"env_steps": 128, "algo": {"total_env_steps": 128}}, "callbacks": cb}, d / "last.ckpt")
     assert best_checkpoint(tmp_path / "stage0") == best
+
+
+def test_a_second_study_on_the_same_folder_is_refused(tmp_path):
+    import fcntl
+
+    spec_path = write_spec(tmp_path / "s.yaml")
+    (tmp_path / "out").mkdir()
+    with (tmp_path / "out" / ".study.lock").open("a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running study holds it
+        with pytest.raises(SystemExit, match="another `gmn study` is running"):
+            study(str(spec_path))
