@@ -348,6 +348,10 @@ class _Runner:
                     continue
                 except StudyError:
                     del stages[i:]
+                    for later in range(i + 1, len(spec.recipe)):  # trained from this stage's unfinished weights
+                        stale = r.dir / f"stage{later}"
+                        if stale.exists():
+                            stale.rename(r.dir / f"stage{later}.stale-{time.strftime('%Y%m%dT%H%M%S')}")
             cfg = stage_config(spec, i, r.row, r.seed, r.dir)
             if init_weights is not None:
                 cfg.setdefault("model", {}).setdefault("algo", {})["init_weights"] = init_weights
