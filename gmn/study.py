@@ -362,7 +362,12 @@ class _Runner:
             if lasts:
                 argv += ["--ckpt_path", str(lasts[-1])]  # cut short in an earlier sitting: continue it
             ts = time.time()
-            rc = self._call(argv, r.dir / f"stage{i}.log")
+            try:
+                rc = self._call(argv, r.dir / f"stage{i}.log")
+            finally:  # the stage's wall time over every attempt (a resumed stage's earlier ones included)
+                spent = info.setdefault("attempt_s", {})
+                spent[str(i)] = round(spent.get(str(i), 0.0) + time.time() - ts, 1)
+                save()
             if rc != 0:
                 info["status"] = f"failed in stage {i} (exit {rc})"
                 save()
@@ -374,7 +379,7 @@ class _Runner:
                 info["status"] = f"stage {i} stopped short"
                 save()
                 raise
-            entry = {"config": spec.recipe[i].config, "best": init_weights, "wall_s": round(time.time() - ts, 1)}
+            entry = {"config": spec.recipe[i].config, "best": init_weights, "wall_s": info["attempt_s"][str(i)]}
             stages[i:i + 1] = [entry]
             save()
         ts = time.time()
