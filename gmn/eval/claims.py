@@ -146,19 +146,10 @@ def variance_claim(rows: dict[str, list[Run]]) -> dict:
 
     out = {"claim": "relation_variance", "text": "SR grows with the target's relation variance (Fig. 5)"}
     runs = rows.get("full", [])
-    per: dict[str, list[float]] = defaultdict(list)
-    var: dict[str, float] = {}
-    for r in runs:
-        names, x, y, _ = sr_vs_variance_points(r)
-        for n, xi, yi in zip(names, x, y):
-            per[n].append(float(yi))
-            var[n] = float(xi)
-    if len(per) < 3:
+    names, x, y, _ = sr_vs_variance_points(runs)
+    if len(names) < 3:
         return {**out, "here": "–", "verdict": NOT_RUN,
-                "test": f"the full model on {len(per)} target(s); 3 or more are needed"}
-    names = sorted(per)
-    x = np.array([var[n] for n in names])
-    y = np.array([np.mean(per[n]) for n in names])
+                "test": f"the full model on {len(names)} target(s); 3 or more are needed"}
     if np.ptp(x) == 0:
         return {**out, "here": f"{len(names)} targets", "verdict": OPEN, "test": "every target has the same variance"}
     fit = stats.linregress(x, y)

@@ -61,22 +61,29 @@ def run_prior(model_config: dict) -> tuple[list[str], np.ndarray]:
     return list(vocab.categories), A
 
 
-def sr_vs_variance_points(run: Run) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-    """(targets, relation variance, SR mean, episodes) for every target the run was tested on."""
+def sr_vs_variance_points(runs: Run | Sequence[Run]) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """(targets, relation variance, SR mean, episodes) for every target the run(s) were tested on.
+    Several runs of one row (seeds; same prior) pool: a target's SR is the mean over the runs that
+    tested it, its episodes their sum."""
     from gmn.data.priors import relation_variance
 
-    cats, A = run_prior(run.model_config)
+    runs = [runs] if isinstance(runs, Run) else list(runs)
+    if not runs:
+        return [], np.array([]), np.array([]), np.array([])
+    cats, A = run_prior(runs[0].model_config)
     var = relation_variance(A)  # (N,)
-    names, xs, ys, ns = [], [], [], []
-    for name, cell in sorted(run.results["ours"].get("target", {}).items()):
-        sr = (cell.get("ALL") or {}).get("SR", {}).get("mean")
-        if sr is None or name not in cats:
-            continue
-        names.append(name)
-        xs.append(float(var[cats.index(name)]))
-        ys.append(float(sr))
-        ns.append(int(cell["ALL"].get("n", 0)))
-    return names, np.array(xs), np.array(ys), np.array(ns)
+    srs: dict[str, list[float]] = defaultdict(list)
+    eps: dict[str, int] = defaultdict(int)
+    for run in runs:
+        for name, cell in run.results["ours"].get("target", {}).items():
+            sr = (cell.get("ALL") or {}).get("SR", {}).get("mean")
+            if sr is None or name not in cats:
+                continue
+            srs[name].append(float(sr))
+            eps[name] += int(cell["ALL"].get("n", 0))
+    names = sorted(srs)
+    return (names, np.array([float(var[cats.index(n)]) for n in names]), np.array([np.mean(srs[n]) for n in names]),
+            np.array([eps[n] for n in names]))
 
 
 def fit_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
@@ -87,18 +94,21 @@ def fit_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
     return float(slope), float(intercept)
 
 
-def plot_sr_vs_relation_variance(runs: Sequence[Run], out_stem: str | os.PathLike) -> tuple[list[Path], list[dict]]:
-    """Paper Fig. 5: one scatter + fitted line per run; returns the files and the fit per run."""
+def plot_sr_vs_relation_variance(runs: Sequence[Run | Sequence[Run]], out_stem: str | os.PathLike) -> tuple[list[Path], list[dict]]:
+    """Paper Fig. 5: one scatter + fitted line per run, or per group of runs (a row's seeds, pooled
+    by ``sr_vs_variance_points``); returns the files and the fit per scatter."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fits = []
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, run in enumerate(runs):
-        names, x, y, n = sr_vs_variance_points(run)
+    for i, group in enumerate(runs):
+        group = [group] if isinstance(group, Run) else list(group)
+        names, x, y, n = sr_vs_variance_points(group)
         if len(names) == 0:
             continue
+        run = group[0]
         c = colors[i % len(colors)]
-        label = f"{run.row.label} ({run.dir.name})" if len(runs) > 1 else run.row.label
+        label = run.row.label + (f" ({len(group)} runs)" if len(group) > 1 else f" ({run.dir.name})" if len(runs) > 1 else "")
         ax.scatter(x, y, s=18 + 4 * np.sqrt(n), color=c, alpha=0.8, label=label, edgecolor="k", linewidth=0.4)
         for name, xi, yi in zip(names, x, y):
             ax.annotate(name, (xi, yi), fontsize=6, xytext=(3, 2), textcoords="offset points")
@@ -109,7 +119,7 @@ def plot_sr_vs_relation_variance(runs: Sequence[Run], out_stem: str | os.PathLik
             r = float(np.corrcoef(x, y)[0, 1]) if np.ptp(y) > 0 else float("nan")
         else:
             r = float("nan")
-        fits.append({"run": str(run.path), "label": run.row.label, "targets": len(names),
+        fits.append({"run": str(run.path), "runs": [str(g.path) for g in group], "label": label, "targets": len(names),
                      "slope": None if fit is None else fit[0], "intercept": None if fit is None else fit[1],
                      "pearson_r": None if math.isnan(r) else r})
     if not fits:
@@ -125,18 +135,29 @@ def plot_sr_vs_relation_variance(runs: Sequence[Run], out_stem: str | os.PathLik
 
 # --------------------------------------------------------------------------- Fig. 4
 
-def memory_sweep(runs: Sequence[Run]) -> dict[tuple[str, str], list[tuple[int, Run]]]:
-    """{(benchmark, row label): [(T, run), ...]} for every row measured at two or more T."""
-    groups: dict[tuple[str, str], dict[int, Run]] = defaultdict(dict)
+def memory_sweep(runs: Sequence[Run]) -> dict[tuple[str, str], list[tuple[int, list[Run]]]]:
+    """{(benchmark, row label): [(T, runs at that T), ...]} for every row measured at two or more T."""
+    groups: dict[tuple[str, str], dict[int, list[Run]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
-        d = groups[(r.benchmark, r.row.label)]
-        if r.memory_length not in d or r.mtime > d[r.memory_length].mtime:
-            d[r.memory_length] = r
+        groups[(r.benchmark, r.row.label)][r.memory_length].append(r)
     return {k: sorted(v.items()) for k, v in groups.items() if len(v) >= 2}
 
 
+def _pooled(runs: Sequence[Run], bucket: str, metric: str) -> tuple[float, float]:
+    """(mean, std) of a metric: over the runs' means when there are several (training seeds), else
+    the one run's own mean ± std over its evaluation runs; NaN when missing."""
+    cells = [r.results["ours"]["overall"][bucket][metric] for r in runs]
+    means = [c["mean"] for c in cells if c.get("mean") is not None]
+    if not means:
+        return float("nan"), 0.0
+    if len(means) == 1:
+        return float(means[0]), float(cells[0].get("std") or 0.0)
+    return float(np.mean(means)), float(np.std(means, ddof=1))
+
+
 def plot_memory_length(runs: Sequence[Run], out_stem: str | os.PathLike, bucket: str = "ALL") -> list[Path]:
-    """Paper Fig. 4: SR and SPL (mean ± std) vs T; the best T of each curve marked by a red pentagon."""
+    """Paper Fig. 4: SR and SPL (mean ± std, over seeds where a T has several runs) vs T; the best T
+    of each curve marked by a red pentagon."""
     sweep = memory_sweep(runs)
     if not sweep:
         return []
@@ -145,9 +166,7 @@ def plot_memory_length(runs: Sequence[Run], out_stem: str | os.PathLike, bucket:
     for (bench, label), pts in sorted(sweep.items()):
         ts = np.array([t for t, _ in pts])
         for ax, metric in zip(axes, ("SR", "SPL")):
-            cells = [r.results["ours"]["overall"][bucket][metric] for _, r in pts]
-            m = np.array([np.nan if c["mean"] is None else c["mean"] for c in cells], dtype=float)
-            s = np.array([0.0 if not c.get("std") else c["std"] for c in cells], dtype=float)
+            m, s = (np.array(v, dtype=float) for v in zip(*(_pooled(rs, bucket, metric) for _, rs in pts)))
             line = ax.errorbar(ts, m, yerr=s, marker="o", capsize=3, label=f"{label} — {Path(bench.split(' (')[0]).name}")
             if np.isfinite(m).any():
                 best = int(np.nanargmax(m))

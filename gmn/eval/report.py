@@ -73,9 +73,9 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
 
         selected, _ = select_runs(loaded, memory_length)
         # Fig. 5 compares the full model with the no-graph baseline (the paper: with TSOG); without
-        # either, every row is drawn.
-        fig5_runs = [rs[-1] for b in sorted(selected) for k, rs in selected[b].items() if k in ("full", "baseline")]
-        fig5_runs = fig5_runs or [rs[-1] for b in sorted(selected) for rs in selected[b].values()]
+        # either, every row is drawn. A row's seeds pool into one scatter.
+        fig5_runs = [rs for b in sorted(selected) for k, rs in selected[b].items() if k in ("full", "baseline")]
+        fig5_runs = fig5_runs or [rs for b in sorted(selected) for rs in selected[b].values()]
         p, fits = plot_sr_vs_relation_variance(fig5_runs, out_dir / "fig5_sr_vs_relation_variance")
         figs += map(str, p)
         figs += map(str, plot_memory_length(loaded, out_dir / "fig4_memory_length"))
@@ -85,7 +85,7 @@ def report(runs: Union[list[str], str], out: str = "reports", memory_length: Opt
                    "| Run | targets | slope (SR % per unit variance) | intercept | Pearson r |", "|---|---|---|---|---|"]
             for f in fits:
                 fmt = lambda v, d=1: "–" if v is None else f"{v:.{d}f}"  # noqa: E731
-                md.append(f"| {f['label']} ({Path(f['run']).parent.name}) | {f['targets']} | {fmt(f['slope'])} | "
+                md.append(f"| {f['label']} | {f['targets']} | {fmt(f['slope'])} | "
                           f"{fmt(f['intercept'])} | {fmt(f['pearson_r'], 2)} |")
             md.append("")
         if figs:

@@ -77,3 +77,25 @@ def test_learning_curves_from_lightning_csv(two_runs, tmp_path):
     paths = plot_learning_curves([load_run(run_dir)], tmp_path / "curves")
     assert_figure(paths, "curves")
     assert not any(f.startswith(".") for f in os.listdir(tmp_path))  # atomic writes leave no temp files
+
+
+def test_fig4_and_fig5_pool_the_seeds_of_a_row(two_runs, tmp_path):
+    from gmn.eval.figures import _pooled, memory_sweep, sr_vs_variance_points
+
+    base = json.loads((two_runs["full"] / "test_results.json").read_text())
+    for name, t, sr in (("a", 4, 10.0), ("b", 8, 30.0), ("c", 8, 50.0)):
+        d = tmp_path / name
+        d.mkdir()
+        res = json.loads(json.dumps(base))
+        res["model_config"]["memory_length"] = t
+        res["ours"]["overall"]["ALL"]["SR"]["mean"] = sr
+        for cell in res["ours"]["target"].values():
+            cell["ALL"]["SR"]["mean"] = sr
+        (d / "test_results.json").write_text(json.dumps(res))
+    runs = [load_run(tmp_path / n) for n in "abc"]
+    (_, pts), = memory_sweep(runs).items()
+    assert [(t, len(rs)) for t, rs in pts] == [(4, 1), (8, 2)]
+    assert _pooled(pts[1][1], "ALL", "SR") == pytest.approx((40.0, np.std([30.0, 50.0], ddof=1)))
+    names, _, y, n = sr_vs_variance_points(runs[1:])
+    assert names and np.allclose(y, 40.0)
+    assert list(n) == [2 * base["ours"]["target"][k]["ALL"]["n"] for k in names]
