@@ -221,7 +221,8 @@ def read_learning_curve(path: str | os.PathLike, columns: Sequence[str] = ("trai
 
 
 def plot_learning_curves(runs: Sequence[Run], out_stem: str | os.PathLike) -> list[Path]:
-    """train/SR and val/SR vs environment steps, one colour per run."""
+    """train/SR (thin) and val/SR (markers) vs environment steps of the training behind each run
+    (its checkpoint's stage); one colour per table row, its seeds drawn alike and named once."""
     curves = []
     for r in runs:
         p = find_metrics_csv(r)
@@ -234,20 +235,26 @@ def plot_learning_curves(runs: Sequence[Run], out_stem: str | os.PathLike) -> li
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (r, c) in enumerate(curves):
-        col = colors[i % len(colors)]
-        name = f"{r.row.label} ({r.dir.name})"
+    labels = list(dict.fromkeys(r.row.label for r, _ in curves))
+    seeds = {lab: sum(r.row.label == lab for r, _ in curves) for lab in labels}
+    named: set[str] = set()
+    for r, c in curves:
+        lab = r.row.label
+        col = colors[labels.index(lab) % len(colors)]
+        name = f"{lab} ({seeds[lab]} runs)" if seeds[lab] > 1 else f"{lab} ({r.dir.name})"
+        first = lab not in named
+        named.add(lab)
         if c["train/SR"]:
             x, y = zip(*c["train/SR"])
-            ax.plot(x, y, color=col, alpha=0.8, label=f"{name} train")
+            ax.plot(x, y, color=col, alpha=0.5, linewidth=0.8, label=f"{name} train" if first else None)
         if c["val/SR"]:
             x, y = zip(*c["val/SR"])
-            ax.plot(x, y, color=col, marker="o", linestyle="--", label=f"{name} val")
+            ax.plot(x, y, color=col, marker="o", markersize=3, linestyle="--", label=f"{name} val" if first else None)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("SR (%)")
     ax.set_title("Learning curves")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6)
     return save_figure(fig, out_stem)
 
 
