@@ -354,7 +354,7 @@ def table_comparison(selected: dict) -> Table:
     header = ["Method"] + [f"{_short(b)} {col}" for b in benches
                            for col in ("SR ALL (%)", "SPL ALL (%)", "SR L≥5 (%)", "SPL L≥5 (%)")]
     header.append("Paper, AI2-THOR (SR / SPL ALL, SR / SPL L≥5)")
-    t = Table("table2_comparison", "Table II — comparison (SR / SPL, mean ± std over evaluation runs)", header, [])
+    t = Table("table2_comparison", "Table II — comparison (SR / SPL, mean ± std: over seeds where a row has several training runs, else over its evaluation runs)", header, [])
     keys = [(m, METHOD_LABELS[m]) for m in BASELINE_ROWS] + [(k, ROWS[k].label) for k in ("baseline", "transformer", "ls_gs", "full")]
     for key, label in keys:
         line = [label]
