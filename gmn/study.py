@@ -410,7 +410,7 @@ def _fmt_s(s: float) -> str:
 def progress_line(runs: list[RunPlan], running: int, workers: int, failed: int = 0) -> str:
     """``done/total`` and an ETA: the mean wall of the finished runs × pending runs / workers."""
     done = [r for r in runs if r.done()]
-    walls = [float(r.info().get("wall_s")) for r in done if r.info().get("wall_s")]
+    walls = [float(w) for w in (r.info().get("wall_s") for r in done) if w]
     left = len(runs) - len(done) - failed
     eta = "–" if not walls else _fmt_s(sum(walls) / len(walls) * left / max(1, min(workers, left or 1)))
     return (f"gmn study: {len(done)}/{len(runs)} runs done, {running} running"

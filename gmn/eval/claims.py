@@ -71,8 +71,7 @@ def welch(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float] 
         return (float("inf") if diff > 0 else float("-inf") if diff < 0 else 0.0, float(len(a) + len(b) - 2),
                 0.0 if diff else 1.0)
     res = stats.ttest_ind(b, a, equal_var=False)
-    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
-    return float(res.statistic), float(df), float(res.pvalue)
+    return float(res.statistic), float(res.df), float(res.pvalue)
 
 
 def _verdict(diff: float, p: float) -> str:

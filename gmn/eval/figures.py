@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from gmn.eval.tables import Run
+from gmn.eval.tables import Run, metric_cell
 
 FORMATS = ("png", "svg")
 
@@ -143,18 +143,6 @@ def memory_sweep(runs: Sequence[Run]) -> dict[tuple[str, str], list[tuple[int, l
     return {k: sorted(v.items()) for k, v in groups.items() if len(v) >= 2}
 
 
-def _pooled(runs: Sequence[Run], bucket: str, metric: str) -> tuple[float, float]:
-    """(mean, std) of a metric: over the runs' means when there are several (training seeds), else
-    the one run's own mean ± std over its evaluation runs; NaN when missing."""
-    cells = [r.results["ours"]["overall"][bucket][metric] for r in runs]
-    means = [c["mean"] for c in cells if c.get("mean") is not None]
-    if not means:
-        return float("nan"), 0.0
-    if len(means) == 1:
-        return float(means[0]), float(cells[0].get("std") or 0.0)
-    return float(np.mean(means)), float(np.std(means, ddof=1))
-
-
 def plot_memory_length(runs: Sequence[Run], out_stem: str | os.PathLike, bucket: str = "ALL") -> list[Path]:
     """Paper Fig. 4: SR and SPL (mean ± std, over seeds where a T has several runs) vs T; the best T
     of each curve marked by a red pentagon."""
@@ -166,7 +154,9 @@ def plot_memory_length(runs: Sequence[Run], out_stem: str | os.PathLike, bucket:
     for (bench, label), pts in sorted(sweep.items()):
         ts = np.array([t for t, _ in pts])
         for ax, metric in zip(axes, ("SR", "SPL")):
-            m, s = (np.array(v, dtype=float) for v in zip(*(_pooled(rs, bucket, metric) for _, rs in pts)))
+            cells = [metric_cell(rs, "ours", bucket, metric) for _, rs in pts]  # over seeds, as the tables
+            m = np.array([np.nan if c.mean is None else c.mean for c in cells], dtype=float)
+            s = np.array([c.std or 0.0 for c in cells], dtype=float)
             line = ax.errorbar(ts, m, yerr=s, marker="o", capsize=3, label=f"{label} — {Path(bench.split(' (')[0]).name}")
             if np.isfinite(m).any():
                 best = int(np.nanargmax(m))

@@ -37,10 +37,3 @@ TABLE5: dict[str, tuple[float, float, float, float]] = {
     "noise30": (77.92, 1.12, 41.71, 0.93),
 }
 
-
-def paper_sr(row: str) -> float | None:
-    """The paper's SR ALL of a row (Table IV, else Table V, else Table II)."""
-    for table in (TABLE4, TABLE5, TABLE2):
-        if row in table:
-            return table[row][0]
-    return None

@@ -80,7 +80,8 @@ def test_learning_curves_from_lightning_csv(two_runs, tmp_path):
 
 
 def test_fig4_and_fig5_pool_the_seeds_of_a_row(two_runs, tmp_path):
-    from gmn.eval.figures import _pooled, memory_sweep, sr_vs_variance_points
+    from gmn.eval.figures import memory_sweep, sr_vs_variance_points
+    from gmn.eval.tables import metric_cell
 
     base = json.loads((two_runs["full"] / "test_results.json").read_text())
     for name, t, sr in (("a", 4, 10.0), ("b", 8, 30.0), ("c", 8, 50.0)):
@@ -95,7 +96,8 @@ def test_fig4_and_fig5_pool_the_seeds_of_a_row(two_runs, tmp_path):
     runs = [load_run(tmp_path / n) for n in "abc"]
     (_, pts), = memory_sweep(runs).items()
     assert [(t, len(rs)) for t, rs in pts] == [(4, 1), (8, 2)]
-    assert _pooled(pts[1][1], "ALL", "SR") == pytest.approx((40.0, np.std([30.0, 50.0], ddof=1)))
+    c = metric_cell(pts[1][1], "ours", "ALL", "SR")  # what Fig. 4 draws at T = 8
+    assert (c.mean, c.std) == pytest.approx((40.0, np.std([30.0, 50.0], ddof=1)))
     names, _, y, n = sr_vs_variance_points(runs[1:])
     assert names and np.allclose(y, 40.0)
     assert list(n) == [2 * base["ours"]["target"][k]["ALL"]["n"] for k in names]
