@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-SPEC_KEYS = {"name", "out", "recipe", "seeds", "rows", "args", "test_args", "workers", "threads_per_worker", "report"}
+SPEC_KEYS = {"name", "out", "recipe", "seeds", "rows", "args", "test_args", "workers", "threads_per_worker", "report",
+             "publish"}
 _ROW_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -63,6 +64,7 @@ class StudySpec:
     workers: int = 1
     threads_per_worker: int = 0  # OMP/MKL threads per run; 0 = torch's default
     report_memory_length: Optional[int] = None  # the T whose runs fill the tables (a T sweep feeds Fig. 4)
+    publish: Optional[Path] = None  # a folder in the repository: each finished run's results are copied there
     path: Optional[Path] = None
 
 
@@ -131,7 +133,11 @@ def load_spec(path: str | os.PathLike) -> StudySpec:
     if not isinstance(rep, dict) or set(rep) - {"memory_length"} or not isinstance(rep.get("memory_length", 1), int):
         raise StudyError(f"study config {p}: 'report' must be {{memory_length: T}} (the T whose runs fill the "
                          f"tables), got {rep!r}")
-    return StudySpec(name=str(raw.get("name") or p.stem), report_memory_length=rep.get("memory_length"), out=Path(str(raw["out"])), recipe=stages, seeds=seeds,
+    pub = raw.get("publish")
+    if pub is not None and (not isinstance(pub, str) or not pub.strip()):
+        raise StudyError(f"study config {p}: 'publish' must be a folder path (e.g. docs/results/<study>), got {pub!r}")
+    return StudySpec(name=str(raw.get("name") or p.stem), report_memory_length=rep.get("memory_length"),
+                     out=Path(str(raw["out"])), recipe=stages, seeds=seeds, publish=Path(pub) if pub else None,
                      rows=overlays, args=_str_list(raw.get("args"), f"study config {p}: args"),
                      test_args=_str_list(raw.get("test_args"), f"study config {p}: test_args"),
                      workers=workers, threads_per_worker=threads, path=p)
@@ -221,6 +227,87 @@ def best_checkpoint(stage_dir: Path) -> Path:
             if best.is_file():
                 return best
     return lasts[-1]
+
+
+# --------------------------------------------------------------------------- publishing
+
+PUBLISHED_FILES = ("run.json", "test_results.json", "test_results.md")  # plus stage<i>.yaml
+
+
+def publish_run(run_dir: Path, dest: Path) -> None:
+    """Copy one finished run's record into ``dest`` (a folder in the repository): ``run.json``, its
+    stage configs, ``test_results.md`` and a compact ``test_results.json`` (the per-evaluation-run
+    breakdown ``<method>.runs`` dropped; the report reads means, stds, buckets and targets).
+    Checkpoints and logs stay behind. Every file is written atomically, ``run.json`` last."""
+    from gmn.io import atomic_write_text
+
+    res = json.loads((run_dir / "test_results.json").read_text())
+    for method in res.values():
+        if isinstance(method, dict):
+            method.pop("runs", None)
+    atomic_write_text(dest / "test_results.json", json.dumps(res, separators=(",", ":")))
+    for f in ["test_results.md", *sorted(p.name for p in run_dir.glob("stage*.yaml")), "run.json"]:
+        if (run_dir / f).is_file():
+            atomic_write_text(dest / f, (run_dir / f).read_text())
+
+
+def restore_published(spec: StudySpec, runs: list["RunPlan"]) -> list[str]:
+    """Runs finished in an earlier sitting (possibly on another machine) and published to
+    ``spec.publish``: copied back into the study folder, so they count as done and feed the report.
+    Only a published run of the same experiment (same spec digest) is taken; the names restored."""
+    if spec.publish is None:
+        return []
+    restored = []
+    for r in runs:
+        src = spec.publish / "runs" / r.row / f"seed{r.seed}"
+        if r.done() or not (src / "test_results.json").is_file() or not (src / "run.json").is_file():
+            continue
+        try:
+            info = json.loads((src / "run.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if info.get("status") != "done" or info.get("spec_digest") != spec_digest(spec, r.row, r.seed):
+            print(f"gmn study: {src} is not a finished run of this spec (digest {info.get('spec_digest')}); "
+                  f"{r.name} runs again", flush=True)
+            continue
+        publish_run(src, r.dir)  # the same copy back: test_results.json first, run.json last
+        restored.append(r.name)
+    return restored
+
+
+def parse_until(value: Optional[str], now: Optional[float] = None) -> Optional[float]:
+    """``--until``: "HH:MM" (the next such local time), an ISO date-time, or "+90m" / "+2h" from now;
+    the epoch seconds, or None for no limit."""
+    import datetime as dt
+
+    if value in (None, "", "none"):
+        return None
+    now = time.time() if now is None else now
+    v = str(value).strip()
+    m = re.fullmatch(r"\+(\d+(?:\.\d+)?)\s*([mh])", v)
+    if m:
+        return now + float(m.group(1)) * (60 if m.group(2) == "m" else 3600)
+    m = re.fullmatch(r"(\d{1,2}):(\d{2})", v)
+    if m and int(m.group(1)) < 24 and int(m.group(2)) < 60:
+        base = dt.datetime.fromtimestamp(now)
+        t = base.replace(hour=int(m.group(1)), minute=int(m.group(2)), second=0, microsecond=0)
+        return (t if t.timestamp() > now else t + dt.timedelta(days=1)).timestamp()
+    try:
+        return dt.datetime.fromisoformat(v).timestamp()
+    except ValueError:
+        raise StudyError(f"--until {value!r}: expected HH:MM, an ISO date-time (2026-12-22T02:00) or +90m / +2h") from None
+
+
+def expected_wall(r: "RunPlan", runs: list["RunPlan"]) -> Optional[float]:
+    """Seconds a pending run is expected to still take: the mean wall of the finished runs of its row
+    (else of all finished runs) less what its earlier attempts spent; None when nothing finished yet."""
+    walls = {x.name: float(x.info().get("wall_s") or 0) for x in runs if x.done()}
+    same = [w for n, w in walls.items() if n.split("/")[0] == r.row and w]
+    pool = same or [w for w in walls.values() if w]
+    if not pool:
+        return None
+    spent = sum(float(v) for v in (r.info().get("attempt_s") or {}).values())
+    return max(0.0, sum(pool) / len(pool) - spent)
 
 
 # --------------------------------------------------------------------------- running
@@ -418,7 +505,7 @@ def progress_line(runs: list[RunPlan], running: int, workers: int, failed: int =
 
 
 def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = None, workers: Optional[int] = None,
-          dry_run: bool = False, report: bool = True) -> dict:
+          dry_run: bool = False, report: bool = True, until: Optional[str] = None) -> dict:
     """Run (or resume) a grid of configs × seeds; every run ends with ``gmn test``; then ``gmn report``.
 
     Args:
@@ -427,6 +514,9 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         workers: runs side by side (overrides the YAML's ``workers``).
         dry_run: print the plan (done / pending per run) and run nothing.
         report: after the grid, render ``gmn report`` of the study folder into ``<out>/report``.
+        until: end of this sitting ("HH:MM", an ISO date-time, "+90m"): a run starts only if it is
+            expected to finish by then (the mean wall of its row's finished runs); at that time the
+            runs still going are stopped, resumable. The next sitting resumes with the same command.
     Returns:
         {"out", "done", "total", "failed": [messages], "report": tables.md path or None}.
     """
@@ -442,6 +532,10 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         if workers < 1:
             raise SystemExit(f"gmn study: --workers {workers}: expected an integer >= 1")
         spec.workers = workers
+    try:
+        deadline = parse_until(until)
+    except StudyError as e:
+        raise SystemExit(f"gmn study: {e}") from None
     runs = plan(spec)
     commit = git_commit()
     if dry_run:
@@ -461,6 +555,9 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
                          "wait for it or stop it, then run this again") from None
     if not (spec.out / "study.yaml").exists() or not (spec.out / "study.yaml").samefile(spec.path):
         shutil.copyfile(spec.path, spec.out / "study.yaml")
+    restored = restore_published(spec, runs)
+    if restored:
+        print(f"gmn study: {len(restored)} run(s) taken from {spec.publish}: {', '.join(restored)}", flush=True)
     runner = _Runner(spec, commit)
     failed: list[str] = []
     pending = [r for r in runs if not r.done()]
@@ -471,25 +568,58 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
             "done": sum(r.done() for r in runs), "total": len(runs), "failed": failed,
             "runs": {r.name: (r.info().get("status") or "pending") for r in runs}}, indent=2))
 
+    def publish(r: Optional[RunPlan]) -> None:
+        """The finished run and the study's report, into ``spec.publish`` (to commit as they come)."""
+        if spec.publish is None:
+            return
+        if r is not None:
+            publish_run(r.dir, spec.publish / "runs" / r.row / f"seed{r.seed}")
+        for name in ("study.yaml", "study.json"):
+            atomic_write_text(spec.publish / name, (spec.out / name).read_text())
+        from gmn.eval.report import report as render
+
+        render([str(spec.publish / "runs")], out=str(spec.publish), memory_length=spec.report_memory_length)
+
+    def fits(r: RunPlan) -> bool:
+        if deadline is None:
+            return True
+        left = expected_wall(r, runs)
+        return time.time() + (left or 0.0) <= deadline
+
     print(f"gmn study {spec.name}: {len(runs)} runs, {len(runs) - len(pending)} already done, {spec.workers} worker(s)"
           f"{f' × {spec.threads_per_worker} thread(s)' if spec.threads_per_worker else ''}; commit {commit}", flush=True)
     status("running")
     previous = signal.signal(signal.SIGTERM, _interrupt)
     pool = ThreadPoolExecutor(max_workers=spec.workers)
     futures: dict[Future, RunPlan] = {}
+    paused = False
     try:
         queue = list(pending)
         while queue or futures:
-            while queue and len(futures) < spec.workers:
-                r = queue.pop(0)
+            while len(futures) < spec.workers:  # the first queued run that fits this sitting
+                r = next((q for q in queue if fits(q)), None)
+                if r is None:
+                    break
+                queue.remove(r)
                 print(f"gmn study: start {r.name} ({r.dir})", flush=True)
                 futures[pool.submit(runner.run, r)] = r
+            if not futures:  # nothing left that fits before --until
+                paused = True
+                break
+            if deadline is not None and time.time() >= deadline:
+                print(f"gmn study: --until {until} reached; stopping {len(futures)} run(s), resumable", flush=True)
+                runner.stop()
+                wait(list(futures))
+                paused = True
+                break
             finished, _ = wait(list(futures), timeout=5.0, return_when=FIRST_COMPLETED)
             for fut in finished:
                 r = futures.pop(fut)
                 try:
                     info = fut.result()
                     print(f"gmn study: done {r.name} in {_fmt_s(info['wall_s'])}", flush=True)
+                    status("running")
+                    publish(r)
                 except _Stopped:
                     continue
                 except StudyError as e:
@@ -507,7 +637,13 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         signal.signal(signal.SIGTERM, previous)
         pool.shutdown(wait=False)
         lock.close()  # releases the folder lock
-    status("failed" if failed else "done")
+    left = [r.name for r in runs if not r.done()]
+    status("failed" if failed else "paused" if paused and left else "done")
+    if paused and left:
+        print(f"gmn study: sitting over (--until {until}); {len(runs) - len(left)}/{len(runs)} runs done, "
+              f"{len(left)} left. Run the same command again to resume.", flush=True)
+    if spec.publish is not None and any((spec.publish / "runs").glob("*/seed*/test_results.json")):
+        publish(None)  # study.json's final state, and the report of every published run
     tables = None
     if report and any(r.done() for r in runs):
         from gmn.eval.report import report as render

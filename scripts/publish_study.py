@@ -2,21 +2,22 @@
 
     python scripts/publish_study.py runs/studies/ablations docs/results/ablations [--memory_length 8]
 
-Copies the study YAML and status (``study.yaml``, ``study.json``) and, for every finished run,
-``run.json``, its stage configs, ``test_results.md`` and a compact ``test_results.json`` (the
-per-evaluation-run breakdown ``<method>.runs`` dropped: the report reads the means, stds, buckets
-and targets) into ``DEST/runs/<row>/seed<k>/``; then ``gmn report --runs DEST/runs --out DEST``.
+A study whose YAML has ``publish: DEST`` does this by itself after every finished run
+(docs/studies.md); this script is for a study without it, or to publish again by hand.
+Copies the study YAML and status (``study.yaml``, ``study.json``) and, for every finished run, what
+``gmn.study.publish_run`` keeps (``run.json``, stage configs, ``test_results.md``, a compact
+``test_results.json``) into ``DEST/runs/<row>/seed<k>/``; then ``gmn report --runs DEST/runs --out DEST``.
 Checkpoints, logs and learning curves stay in the study folder. Every file is written atomically.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from gmn.eval.report import report
 from gmn.io import atomic_write_text
+from gmn.study import publish_run
 
 
 def publish(study: Path, dest: Path, memory_length: int | None = None) -> dict:
@@ -27,15 +28,7 @@ def publish(study: Path, dest: Path, memory_length: int | None = None) -> dict:
         if (study / name).is_file():
             atomic_write_text(dest / name, (study / name).read_text())
     for run in runs:
-        out = dest / "runs" / run.relative_to(study)
-        res = json.loads((run / "test_results.json").read_text())
-        for method in res.values():
-            if isinstance(method, dict):
-                method.pop("runs", None)
-        atomic_write_text(out / "test_results.json", json.dumps(res, separators=(",", ":")))
-        for f in ["run.json", "test_results.md", *sorted(p.name for p in run.glob("stage*.yaml"))]:
-            if (run / f).is_file():
-                atomic_write_text(out / f, (run / f).read_text())
+        publish_run(run, dest / "runs" / run.relative_to(study))
     return report([str(dest / "runs")], out=str(dest), memory_length=memory_length)
 
 

@@ -36,6 +36,7 @@ def write_spec(path: Path, **over) -> Path:
     ({"rows": {"a/b": []}}, "row name 'a/b'"),
     ({"rows": {"x": ["missing.yaml"]}}, "config 'missing.yaml' not found"),
     ({"workers": 0}, "'workers' must be an integer >= 1"),
+    ({"publish": 3}, "'publish' must be a folder path"),
 ])
 def test_a_bad_spec_names_the_key_and_what_was_expected(tmp_path, over, message):
     with pytest.raises(StudyError, match=None) as e:
@@ -60,12 +61,16 @@ def _progress_text(s: str) -> list[str]:
     return [line for line in s.splitlines() if line.startswith("gmn study:")]
 
 
-def test_study_runs_the_grid_skips_done_runs_and_reports(tiny_bench, tmp_path, capsys):
+def test_study_runs_the_grid_skips_done_runs_and_reports(tiny_bench, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a published report names its runs relative to the working directory
     spec_path = write_spec(
         tmp_path / "s.yaml", seeds=[0, 1], rows={"full": [], "ls_gs": [LS_GS]}, workers=2, threads_per_worker=1,
         recipe=[DEBUG, {"config": DEBUG, "args": ["--model.algo.algorithm=ppo"]}],
         args=[f"--model.env.data_dir={tiny_bench}", "--trainer.enable_progress_bar=false"],
         test_args=["--model.evaluation.test_episodes_per_room_type=2", "--model.evaluation.runs=2"])
+    spec = yaml.safe_load(spec_path.read_text())
+    spec["publish"] = str(tmp_path / "pub")
+    spec_path.write_text(yaml.safe_dump(spec))
     out = study(str(spec_path))
     assert (out["done"], out["total"], out["failed"]) == (4, 4, [])
     printed = _progress_text(capsys.readouterr().out)
@@ -81,16 +86,36 @@ def test_study_runs_the_grid_skips_done_runs_and_reports(tiny_bench, tmp_path, c
     assert "The paper's claims" in md and "TS improves on LS + GS" in md
     assert len(json.loads((tmp_path / "out" / "report" / "claims.json").read_text())) == 12
 
-    # Done runs are skipped; a run without its test results runs only `gmn test` again.
+    # Every finished run was published (compact results, configs, run.json) with the study's report.
+    pub = tmp_path / "pub"
+    for name in ("full/seed0", "full/seed1", "ls_gs/seed0", "ls_gs/seed1"):
+        files = {p.name for p in (pub / "runs" / name).iterdir()}
+        assert {"run.json", "test_results.json", "test_results.md", "stage0.yaml", "stage1.yaml"} <= files
+        assert "runs" not in json.loads((pub / "runs" / name / "test_results.json").read_text())["ours"]
+    assert json.loads((pub / "study.json").read_text())["state"] == "done"
+    assert "ls_gs/seed1" in (pub / "tables.md").read_text() and str(tmp_path) not in (pub / "tables.csv").read_text()
+
+    # Done runs are skipped; a run without its test results (here and published) runs only `gmn test` again.
     (tmp_path / "out" / "full" / "seed0" / "test_results.json").unlink()
+    (pub / "runs" / "full" / "seed0" / "test_results.json").unlink()
     stamps = {p: p.stat().st_mtime for p in (tmp_path / "out").rglob("stage*.log")}
     out = study(str(spec_path))
     assert out["done"] == 4
     assert stamps == {p: p.stat().st_mtime for p in (tmp_path / "out").rglob("stage*.log")}
     assert (tmp_path / "out" / "full" / "seed0" / "test.log").read_text().count("$ ") == 2
+    assert (pub / "runs" / "full" / "seed0" / "test_results.json").is_file()  # published again
+
+    # A new checkout (the study folder gone, the published folder committed) trains nothing again.
+    import shutil
+
+    shutil.rmtree(tmp_path / "out")
+    out = study(str(spec_path), report=False)
+    assert out["done"] == 4 and not list((tmp_path / "out").rglob("stage*.log"))
+    assert "4 run(s) taken from" in capsys.readouterr().out
 
     # A changed recipe is refused for a run that started under the old one.
     (tmp_path / "out" / "full" / "seed0" / "test_results.json").unlink()
+    (pub / "runs" / "full" / "seed0" / "test_results.json").unlink()
     spec = yaml.safe_load(spec_path.read_text())
     spec["args"].append("--model.algo.lr=0.01")
     spec_path.write_text(yaml.safe_dump(spec))
@@ -151,3 +176,53 @@ def test_a_second_study_on_the_same_folder_is_refused(tmp_path):
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running study holds it
         with pytest.raises(SystemExit, match="another `gmn study` is running"):
             study(str(spec_path))
+
+
+def test_until_parses_clock_times_iso_and_offsets():
+    import datetime as dt
+
+    from gmn.study import parse_until
+
+    now = dt.datetime(2026, 12, 22, 1, 30).timestamp()
+    assert parse_until(None, now) is None
+    assert parse_until("+90m", now) == now + 5400 and parse_until("+2h", now) == now + 7200
+    assert parse_until("02:10", now) == dt.datetime(2026, 12, 22, 2, 10).timestamp()
+    assert parse_until("01:00", now) == dt.datetime(2026, 12, 23, 1, 0).timestamp()  # the next 01:00
+    assert parse_until("2026-12-22T03:00", now) == dt.datetime(2026, 12, 22, 3, 0).timestamp()
+    with pytest.raises(StudyError, match="expected HH:MM"):
+        parse_until("soon", now)
+
+
+def _published_run(spec_path: Path, row: str, seed: int, wall_s: float, digest: str | None = None) -> Path:
+    from gmn.study import spec_digest
+
+    spec = load_spec(spec_path)
+    d = spec.publish / "runs" / row / f"seed{seed}"
+    d.mkdir(parents=True)
+    (d / "test_results.json").write_text(json.dumps({"ours": {"SR": 50.0}}))
+    (d / "run.json").write_text(json.dumps({"status": "done", "row": row, "seed": seed, "wall_s": wall_s,
+                                            "spec_digest": digest or spec_digest(spec, row, seed)}))
+    return d
+
+
+def test_a_run_that_cannot_finish_before_until_is_not_started(tmp_path, capsys):
+    spec_path = write_spec(tmp_path / "s.yaml", seeds=[0, 1], publish=str(tmp_path / "pub"))
+    _published_run(spec_path, "full", 0, wall_s=3600.0)  # a row's runs take an hour
+    out = study(str(spec_path), report=False, until="+10m")
+    text = capsys.readouterr().out
+    assert out["done"] == 1 and "sitting over" in text and "start full/seed1" not in text
+    assert json.loads((tmp_path / "out" / "study.json").read_text())["state"] == "paused"
+
+
+def test_a_published_run_of_another_experiment_is_not_taken(tmp_path, capsys):
+    from gmn.study import expected_wall, restore_published
+
+    spec_path = write_spec(tmp_path / "s.yaml", seeds=[0, 1, 2], publish=str(tmp_path / "pub"))
+    _published_run(spec_path, "full", 0, wall_s=600.0)
+    _published_run(spec_path, "full", 1, wall_s=900.0, digest="0123456789abcdef")
+    spec = load_spec(spec_path)
+    runs = plan(spec)
+    assert restore_published(spec, runs) == ["full/seed0"]
+    assert "not a finished run of this spec" in capsys.readouterr().out
+    assert runs[0].done() and not runs[1].done()
+    assert expected_wall(runs[2], runs) == 600.0

@@ -1,11 +1,14 @@
 # The paper's ablations (Tables II, IV, V) on the built-in benchmark's quickstart scenes, 3 seeds each.
 #   gmn study --config configs/studies/ablations.yaml    # run or resume; `--dry_run true` shows the plan
-#   gmn report --runs runs/studies/ablations --out docs/results/ablations
+#   gmn study --config configs/studies/ablations.yaml --until +2h   # one sitting; the next resumes
+# Each finished run is published to docs/results/ablations/runs/ (commit it): a new checkout resumes
+# from there, so a sitting's finished runs survive the machine.
 # One shared recipe for every row: the quickstart's (DAgger 300 k env steps, then PPO 102.4 k; chosen
 # on val scenes, docs/training.md). A row changes only the paper's switches (configs/ablations/*.yaml).
 # Budget: ≈ 25–30 min per run on one core; 30 runs on 2 workers ≈ 6–7 h over sittings (docs/studies.md).
 name: ablations
 out: runs/studies/ablations
+publish: docs/results/ablations
 recipe:
   - configs/quickstart.yaml
   - configs/quickstart_finetune.yaml

@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from gmn.eval.tables import Run, metric_cell
+from gmn.eval.tables import Run, metric_cell, relative_path
 
 FORMATS = ("png", "svg")
 
@@ -119,7 +119,7 @@ def plot_sr_vs_relation_variance(runs: Sequence[Run | Sequence[Run]], out_stem: 
             r = float(np.corrcoef(x, y)[0, 1]) if np.ptp(y) > 0 else float("nan")
         else:
             r = float("nan")
-        fits.append({"run": str(run.path), "runs": [str(g.path) for g in group], "label": label, "targets": len(names),
+        fits.append({"run": relative_path(run.path), "runs": [relative_path(g.path) for g in group], "label": label, "targets": len(names),
                      "slope": None if fit is None else fit[0], "intercept": None if fit is None else fit[1],
                      "pearson_r": None if math.isnan(r) else r})
     if not fits:

@@ -331,7 +331,16 @@ def _short(bench: str) -> str:
 def _record(table: str, bench: str, row: str, label: str, method: str, bucket: str, metric: str, c: Cell,
             runs: Sequence[Run]) -> dict:
     return {"table": table, "benchmark": bench, "row": row, "label": label, "method": method, "bucket": bucket,
-            "metric": metric, "mean": c.mean, "std": c.std, "n": c.n, "runs": ";".join(str(r.dir) for r in runs)}
+            "metric": metric, "mean": c.mean, "std": c.std, "n": c.n, "runs": ";".join(relative_path(r.dir) for r in runs)}
+
+
+def relative_path(path: Path) -> str:
+    """A run folder relative to the working directory where it lies below it (a committed report
+    must not name the machine's absolute paths), else as it is."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _method_rows(rows: dict[str, list[Run]]) -> list[tuple[str, str, str, list[Run]]]:
@@ -482,7 +491,7 @@ def table_sources(selected: dict) -> Table:
         for key, rs in selected[bench].items():
             for r in rs:
                 res = r.results
-                t.rows.append([_short(bench), r.row.label, str(r.path), str(r.memory_length),
+                t.rows.append([_short(bench), r.row.label, relative_path(r.path), str(r.memory_length),
                                str(r.model_config.get("d_model", "?")), f"{res.get('episodes', '?')} × {res.get('runs', '?')}",
                                str(res.get("greedy", "?")), str(res.get("checkpoint") or "–")])
     return t
