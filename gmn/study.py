@@ -569,16 +569,24 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
             "runs": {r.name: (r.info().get("status") or "pending") for r in runs}}, indent=2))
 
     def publish(r: Optional[RunPlan]) -> None:
-        """The finished run and the study's report, into ``spec.publish`` (to commit as they come)."""
+        """The finished run and the study's report, into ``spec.publish`` (to commit as they come).
+        A failure is reported and the study goes on: the run itself is safe in the study folder and
+        is published again with the next one (or by scripts/publish_study.py)."""
         if spec.publish is None:
             return
-        if r is not None:
-            publish_run(r.dir, spec.publish / "runs" / r.row / f"seed{r.seed}")
-        for name in ("study.yaml", "study.json"):
-            atomic_write_text(spec.publish / name, (spec.out / name).read_text())
         from gmn.eval.report import report as render
 
-        render([str(spec.publish / "runs")], out=str(spec.publish), memory_length=spec.report_memory_length)
+        try:
+            for x in runs:  # this run, and any finished run an earlier failure left unpublished
+                dest = spec.publish / "runs" / x.row / f"seed{x.seed}"
+                if x.done() and (x is r or not (dest / "run.json").is_file()):
+                    publish_run(x.dir, dest)
+            for name in ("study.yaml", "study.json"):
+                atomic_write_text(spec.publish / name, (spec.out / name).read_text())
+            render([str(spec.publish / "runs")], out=str(spec.publish), memory_length=spec.report_memory_length)
+        except (Exception, SystemExit) as e:  # noqa: BLE001 - a long study must not die on its report
+            print(f"gmn study: WARNING: publishing {r.name if r else 'the report'} to {spec.publish} failed "
+                  f"({type(e).__name__}: {e}); the study goes on", flush=True)
 
     def fits(r: RunPlan) -> bool:
         if deadline is None:

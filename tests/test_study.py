@@ -226,3 +226,18 @@ def test_a_published_run_of_another_experiment_is_not_taken(tmp_path, capsys):
     assert "not a finished run of this spec" in capsys.readouterr().out
     assert runs[0].done() and not runs[1].done()
     assert expected_wall(runs[2], runs) == 600.0
+
+
+def test_a_failing_report_does_not_stop_the_study(tmp_path, capsys, monkeypatch):
+    import gmn.eval.report
+
+    def broken(*a, **k):
+        raise RuntimeError("figure backend gone")
+
+    monkeypatch.setattr(gmn.eval.report, "report", broken)
+    spec_path = write_spec(tmp_path / "s.yaml", publish=str(tmp_path / "pub"))
+    _published_run(spec_path, "full", 0, wall_s=60.0)
+    out = study(str(spec_path), report=False)
+    assert out["done"] == 1
+    printed = capsys.readouterr().out
+    assert "WARNING: publishing the report" in printed and "figure backend gone" in printed
