@@ -17,7 +17,8 @@ ctypes, which releases the GIL, so the batch is split across ``torch.get_num_thr
 threads. Without a compiler, or with ``GMN_FUSED_SCAN=0``, ``available()`` is False and
 ``Mamba`` keeps its PyTorch reference loop (the test oracle either way). No ``-ffast-math``: it
 would switch the whole process to flush-to-zero; ``exp`` is a vectorisable polynomial instead
-(relative error < 2e-7 on the range the scan sees, Δ·A ≤ 0).
+(relative error < 2e-7 on the range the scan sees, Δ·A ≤ 0), and ``-fno-trapping-math`` lets the
+compiler turn its clamp into a select, without which nothing vectorises.
 """
 
 from __future__ import annotations
@@ -152,7 +153,11 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
 }
 """
 
-_FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fopenmp-simd", "-fno-math-errno", "-shared", "-fPIC"]
+# -fno-trapping-math: without it gcc keeps exp_neg's clamp as a branch and no loop vectorises (gcc 12,
+# -fopt-info-vec: "control flow in loop"); with it the forward is bit-identical and 6.5x faster
+# (docs/training.md, *Throughput*). It changes no rounding or denormal mode, unlike -ffast-math.
+_FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fopenmp-simd", "-fno-math-errno",
+          "-fno-trapping-math", "-shared", "-fPIC"]
 _lib: Optional[ctypes.CDLL] = None
 _lib_error: Optional[str] = None
 _lock = threading.Lock()

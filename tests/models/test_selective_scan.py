@@ -2,6 +2,7 @@
 Mamba scan with episode resets (keep) == the loop of reset + step, and the fallback without a
 compiler."""
 
+import re
 import subprocess
 import sys
 
@@ -117,3 +118,26 @@ def test_without_a_compiler_mamba_falls_back_with_a_warning(tmp_path):
 def test_disabled_by_environment(monkeypatch):
     monkeypatch.setenv("GMN_FUSED_SCAN", "0")
     assert not fused.available()
+
+
+def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
+    """Each ``#pragma omp simd`` loop (the forward token and the backward token) is vectorised: with
+    gcc's default -ftrapping-math they silently stayed scalar, 6.5x slower (docs/training.md)."""
+    import os
+    import shutil
+
+    cc = os.environ.get("CC", "cc")
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout if shutil.which(cc) else ""
+    if "gcc" not in version.lower() and "free software foundation" not in version.lower():
+        pytest.skip(f"{cc} is not gcc (-fopt-info-vec is gcc's report)")
+    src = tmp_path / "scan.c"
+    src.write_text(fused._SOURCE)
+    flags = [f for f in fused._FLAGS if f != "-shared"]
+    report = subprocess.run([cc, *flags, "-c", str(src), "-o", str(tmp_path / "scan.o"), "-fopt-info-vec-optimized"],
+                            capture_output=True, text=True, check=True).stderr
+    lines = fused._SOURCE.splitlines()
+    simd_loops = [i + 2 for i, line in enumerate(lines) if "#pragma omp simd" in line]  # 1-based line after it
+    assert len(simd_loops) == 2
+    vectorised = {int(m) for m in re.findall(r"scan\.c:(\d+):\d+: optimized: loop vectorized", report)}
+    for n in simd_loops:  # gcc names the loop's line or its body's first line
+        assert vectorised & {n, n + 1}, (n, report)
