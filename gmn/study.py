@@ -20,8 +20,10 @@ args, seed) changed since it started is refused rather than mixed. Each stage ru
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import fcntl
+import io
 import hashlib
 import json
 import os
@@ -583,7 +585,10 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
                     publish_run(x.dir, dest)
             for name in ("study.yaml", "study.json"):
                 atomic_write_text(spec.publish / name, (spec.out / name).read_text())
-            render([str(spec.publish / "runs")], out=str(spec.publish), memory_length=spec.report_memory_length)
+            with contextlib.redirect_stdout(io.StringIO()):  # the log gets one line, not the whole report
+                md = render([str(spec.publish / "runs")], out=str(spec.publish),
+                            memory_length=spec.report_memory_length)["tables"]
+            print(f"gmn study: published {r.name + ' and ' if r else ''}the report to {md}", flush=True)
         except (Exception, SystemExit) as e:  # noqa: BLE001 - a long study must not die on its report
             print(f"gmn study: WARNING: publishing {r.name if r else 'the report'} to {spec.publish} failed "
                   f"({type(e).__name__}: {e}); the study goes on", flush=True)
