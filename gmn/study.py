@@ -507,7 +507,8 @@ def progress_line(runs: list[RunPlan], running: int, workers: int, failed: int =
 
 
 def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = None, workers: Optional[int] = None,
-          dry_run: bool = False, report: bool = True, until: Optional[str] = None) -> dict:
+          dry_run: bool = False, report: bool = True, until: Optional[str] = None,
+          rows: Optional[str] = None) -> dict:
     """Run (or resume) a grid of configs × seeds; every run ends with ``gmn test``; then ``gmn report``.
 
     Args:
@@ -519,6 +520,8 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         until: end of this sitting ("HH:MM", an ISO date-time, "+90m"): a run starts only if it is
             expected to finish by then (the mean wall of its row's finished runs); at that time the
             runs still going are stopped, resumable. The next sitting resumes with the same command.
+        rows: run only these rows this sitting (comma-separated names from the YAML's ``rows``);
+            the others stay as they are, and the report still covers every finished run.
     Returns:
         {"out", "done", "total", "failed": [messages], "report": tables.md path or None}.
     """
@@ -539,6 +542,13 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
     except StudyError as e:
         raise SystemExit(f"gmn study: {e}") from None
     runs = plan(spec)
+    only = None
+    if rows is not None:
+        only = [r.strip() for r in str(rows).split(",") if r.strip()]
+        unknown = [r for r in only if r not in spec.rows]
+        if not only or unknown:
+            raise SystemExit(f"gmn study: --rows {rows!r}: expected comma-separated row names of {spec.path}, "
+                             f"some of {list(spec.rows)}" + (f"; unknown: {unknown}" if unknown else ""))
     commit = git_commit()
     if dry_run:
         print(f"gmn study {spec.name}: {len(runs)} runs ({len(spec.rows)} rows × {len(spec.seeds)} seeds) in {spec.out}")
@@ -562,7 +572,7 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         print(f"gmn study: {len(restored)} run(s) taken from {spec.publish}: {', '.join(restored)}", flush=True)
     runner = _Runner(spec, commit)
     failed: list[str] = []
-    pending = [r for r in runs if not r.done()]
+    pending = [r for r in runs if not r.done() and (only is None or r.row in only)]
 
     def status(state: str) -> None:
         atomic_write_text(spec.out / "study.json", json.dumps({
@@ -599,7 +609,8 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         left = expected_wall(r, runs)
         return time.time() + (left or 0.0) <= deadline
 
-    print(f"gmn study {spec.name}: {len(runs)} runs, {len(runs) - len(pending)} already done, {spec.workers} worker(s)"
+    print(f"gmn study {spec.name}: {len(runs)} runs, {sum(r.done() for r in runs)} already done"
+          f"{f', this sitting only rows {only}' if only else ''}, {spec.workers} worker(s)"
           f"{f' × {spec.threads_per_worker} thread(s)' if spec.threads_per_worker else ''}; commit {commit}", flush=True)
     status("running")
     previous = signal.signal(signal.SIGTERM, _interrupt)
@@ -651,10 +662,11 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
         pool.shutdown(wait=False)
         lock.close()  # releases the folder lock
     left = [r.name for r in runs if not r.done()]
-    status("failed" if failed else "paused" if paused and left else "done")
-    if paused and left:
-        print(f"gmn study: sitting over (--until {until}); {len(runs) - len(left)}/{len(runs)} runs done, "
-              f"{len(left)} left. Run the same command again to resume.", flush=True)
+    status("failed" if failed else "paused" if left else "done")
+    if left and not failed:
+        why = f"--until {until}" if paused else f"--rows {rows}"
+        print(f"gmn study: sitting over ({why}); {len(runs) - len(left)}/{len(runs)} runs done, "
+              f"{len(left)} left. Run the study again to resume.", flush=True)
     if spec.publish is not None and any((spec.publish / "runs").glob("*/seed*/test_results.json")):
         publish(None)  # study.json's final state, and the report of every published run
     tables = None

@@ -241,3 +241,14 @@ def test_a_failing_report_does_not_stop_the_study(tmp_path, capsys, monkeypatch)
     assert out["done"] == 1
     printed = capsys.readouterr().out
     assert "WARNING: publishing the report" in printed and "figure backend gone" in printed
+
+
+def test_rows_limits_a_sitting_to_the_named_rows(tmp_path, capsys):
+    spec_path = write_spec(tmp_path / "s.yaml", rows={"full": [], "ls_gs": [LS_GS]}, publish=str(tmp_path / "pub"))
+    _published_run(spec_path, "full", 0, wall_s=60.0)
+    out = study(str(spec_path), report=False, rows="full")  # full is done: nothing runs, ls_gs is left
+    text = capsys.readouterr().out
+    assert out["done"] == 1 and "start ls_gs" not in text and "sitting over (--rows full)" in text
+    assert json.loads((tmp_path / "out" / "study.json").read_text())["state"] == "paused"
+    with pytest.raises(SystemExit, match=r"unknown: \['nope'\]"):
+        study(str(spec_path), rows="full,nope")
