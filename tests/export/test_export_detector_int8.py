@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.export.conftest import INT8_SATURATES
+
 from gmn.export.onnx_export import QUANTIZE_DETECTOR, export
 from gmn.export.verify import detection_agreement
 
@@ -18,6 +20,7 @@ def int8_export(tmp_path_factory, checkpoints, tiny_detr):
     return out, sidecar
 
 
+@INT8_SATURATES
 def test_sidecar_records_quantization_and_agreement(int8_export):
     import onnx
 

@@ -7,6 +7,8 @@ import json
 
 import numpy as np
 import pytest
+
+from tests.export.conftest import INT8_SATURATES
 import torch
 
 from gmn.export.onnx_export import export
@@ -114,6 +116,7 @@ def test_failed_verification_keeps_the_previous_export(tmp_path, checkpoints, mo
     assert not [p for p in tmp_path.parent.iterdir() if p.name.startswith(f".{tmp_path.name}.export-")]
 
 
+@INT8_SATURATES
 @pytest.mark.parametrize("mode", ["lstm", "all"])
 def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, checkpoints, mode):
     import onnx
