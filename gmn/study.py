@@ -233,9 +233,6 @@ def best_checkpoint(stage_dir: Path) -> Path:
 
 # --------------------------------------------------------------------------- publishing
 
-PUBLISHED_FILES = ("run.json", "test_results.json", "test_results.md")  # plus stage<i>.yaml
-
-
 def publish_run(run_dir: Path, dest: Path) -> None:
     """Copy one finished run's record into ``dest`` (a folder in the repository): ``run.json``, its
     stage configs, ``test_results.md`` and a compact ``test_results.json`` (the per-evaluation-run
