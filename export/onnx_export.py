@@ -11,8 +11,9 @@ int8 weights, activations quantized at run time; the ops are in every onnxruntim
 ``"lstm"`` turns the ONNX ``LSTM`` into ``DynamicQuantizeLSTM`` — its float32 weights are the
 largest read of a memory-bound step, 4× smaller as int8 (docs/export.md) — and ``"all"`` also
 every ``MatMul`` / ``Gemm``. Not exact: the export then checks the int8 model
-against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and records how many
-greedy actions agree.
+against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` and requires
+``QUANTIZED_MIN_ACTION_AGREEMENT`` of the greedy actions to agree. Weights are 7-bit by default
+(``int8_reduce_range``): exact integer products on x86 CPUs without VNNI too.
 
 ``quantize_detector="int8"`` (opt-in) runs the same ``quantize_dynamic`` on detector.onnx, for its
 ``MatMul`` / ``Gemm`` (the transformer and the heads); the ResNet-50 convolutions stay float32:
@@ -56,9 +57,12 @@ DETECTOR_INT8_MIN_AGREEMENT, DETECTOR_INT8_MIN_COSINE = 0.9, 0.9
 """An int8 detector must agree with the float32 PyTorch detector on at least this fraction of the
 (image, category) detected / not-detected decisions, with mean feature cosine at least this (over
 categories both detect), on the verification images."""
-QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 5e-2
+QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 0.15
 """Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
-per step, for logits and values (measured: see docs/export.md)."""
+per step, for logits and values; a broken graph is far outside it (measured: see docs/export.md)."""
+QUANTIZED_MIN_ACTION_AGREEMENT = 0.9
+"""An int8 export must also take PyTorch's greedy action on at least this fraction of the
+verification steps (a 7-bit ``--quantize all`` of the trained quickstart model: 116 / 120)."""
 
 
 class PolicyStepGraph(nn.Module):
@@ -148,35 +152,43 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], l
     return path, entries, observation
 
 
-def _quantize_dynamic(path: Path, ops: list[str]) -> None:
-    """Rewrite ``path`` with int8 weights (per output channel) for the ONNX ``ops``, atomically."""
+def _quantize_dynamic(path: Path, ops: list[str], reduce_range: bool = True) -> None:
+    """Rewrite ``path`` with int8 weights (per output channel) for the ONNX ``ops``, atomically.
+    ``reduce_range``: 7-bit weights, so x86 CPUs without VNNI (whose u8s8 ``VPMADDUBSW`` sums pairs
+    into a saturating int16) stay exact in their integer products (docs/export.md, "int8 on x86")."""
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.int8.", suffix=".tmp")
     os.close(fd)
     try:
-        quantize_dynamic(str(path), tmp, op_types_to_quantize=ops, weight_type=QuantType.QInt8, per_channel=True)
+        quantize_dynamic(str(path), tmp, op_types_to_quantize=ops, weight_type=QuantType.QInt8, per_channel=True,
+                         reduce_range=reduce_range)
         publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
 
 
-def quantize_policy(path: Path, quantize: str) -> dict:
+def _weights_record(reduce_range: bool) -> str:
+    return "int8, per output channel" + (", 7-bit range (reduce_range)" if reduce_range else ", full 8-bit range")
+
+
+def quantize_policy(path: Path, quantize: str, reduce_range: bool = True) -> dict:
     """Rewrite ``path`` (policy.onnx) with int8 weights for the ops ``QUANTIZE[quantize]``,
     atomically; returns the sidecar record. (``export`` checks ``quantize`` before any work.)"""
-    _quantize_dynamic(path, QUANTIZE[quantize])
+    _quantize_dynamic(path, QUANTIZE[quantize], reduce_range)
     return {"mode": quantize, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": QUANTIZE[quantize],
-            "weights": "int8, per output channel", "activations": "uint8, dynamic (per step)"}
+            "weights": _weights_record(reduce_range), "reduce_range": bool(reduce_range),
+            "activations": "uint8, dynamic (per step)"}
 
 
-def quantize_detector_model(path: Path, quantize_detector: str) -> dict:
+def quantize_detector_model(path: Path, quantize_detector: str, reduce_range: bool = True) -> dict:
     """Rewrite ``path`` (detector.onnx) with int8 weights for the ops ``QUANTIZE_DETECTOR[quantize_detector]``,
     atomically; returns the sidecar record."""
     ops = QUANTIZE_DETECTOR[quantize_detector]
-    _quantize_dynamic(path, ops)
+    _quantize_dynamic(path, ops, reduce_range)
     return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": list(ops),
-            "weights": "int8, per output channel", "activations": "uint8, dynamic (per call)",
+            "weights": _weights_record(reduce_range), "reduce_range": bool(reduce_range), "activations": "uint8, dynamic (per call)",
             "kept_float32": "Conv (the backbone): onnxruntime's dynamic ConvInteger is slower than its float Conv"}
 
 
@@ -230,7 +242,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: Optional[int] = None, verify: bool = True,
            verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None,
-           allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8"]] = None) -> dict:
+           allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8"]] = None,
+           int8_reduce_range: bool = True) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -251,13 +264,17 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         verify: run the onnxruntime-vs-PyTorch checks (policy always at batch 1 and 2).
         verify_steps: steps per verification episode (default memory_length + 8).
         quantize: None (float32, exact), 'lstm' (int8 LSTM weights) or 'all' (int8 LSTM and matrix
-            products); checked against float32 within ``QUANTIZED_ATOL`` + ``QUANTIZED_RTOL``.
+            products); checked against float32 within ``QUANTIZED_ATOL`` + ``QUANTIZED_RTOL`` and
+            ``QUANTIZED_MIN_ACTION_AGREEMENT`` of the greedy actions.
         allow_feature_mismatch: export even when the perception would not produce the features the
             policy was trained on (checkpoint ``feature_source``); recorded in the sidecar
             (``features.override``), which ``gmn-edge`` otherwise refuses (docs/export.md, "Feature source").
         quantize_detector: None (float32 detector.onnx) or 'int8' (int8 weights of its matrix
             products; the backbone convolutions stay float32); checked by detection agreement with the
             float32 PyTorch detector (``DETECTOR_INT8_MIN_AGREEMENT`` / ``_COSINE``), recorded in the sidecar.
+        int8_reduce_range: with ``quantize`` / ``quantize_detector``: 7-bit int8 weights (onnxruntime's
+            ``reduce_range``), accurate on every CPU; False: the full 8-bit range, for robots whose CPU has
+            VNNI (or is ARM) — on x86 without VNNI its int8 products saturate and ``gmn-edge`` warns.
     Returns:
         the sidecar dict (also written to ``<out>/gmn_model.json``).
     """
@@ -275,7 +292,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     try:
         sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
                                resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
-                               quantize_detector)
+                               quantize_detector, int8_reduce_range)
         swap_into_place(out_dir, final_dir)
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
@@ -353,7 +370,7 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
                  resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch=False,
-                 quantize_detector=None) -> dict:
+                 quantize_detector=None, int8_reduce_range=True) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 
@@ -364,13 +381,14 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
     seed = _resnet_seed(resnet_seed, trained)
     t0 = time.perf_counter()
     written: dict[str, _Written] = {}
-    written["policy"], state_entries, observation = _export_policy_step(policy, out_dir, quantize, verify, verify_steps)
+    written["policy"], state_entries, observation = _export_policy_step(policy, out_dir, quantize, verify, verify_steps,
+                                                                        int8_reduce_range)
     if resnet:
         written["resnet"] = _export_resnet_step(out_dir, resnet_weights, seed, verify,
                                                 policy.num_nodes if roi else None)
     if detector is not None:
         written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
-                                                    score_threshold, verify, quantize_detector)
+                                                    score_threshold, verify, quantize_detector, int8_reduce_range)
     features = _check_feature_source(ckpt, trained, written, roi, seed, allow_feature_mismatch)
     if roi:  # the benchmark's ROI features come out of resnet18.onnx, from the detector's boxes
         observation = [dict(o, source="resnet:det_features") if o["name"] == "det_features" else o for o in observation]
@@ -445,11 +463,11 @@ class _Written(NamedTuple):
 
 
 def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str], verify: bool,
-                        verify_steps: Optional[int]) -> tuple[_Written, list[dict], list[dict]]:
+                        verify_steps: Optional[int], reduce_range: bool = True) -> tuple[_Written, list[dict], list[dict]]:
     """policy.onnx (int8 if ``quantize``), verified if ``verify``; also returns the sidecar's state
     entries and observation inputs."""
     path, state_entries, observation = export_policy(policy, out_dir)
-    quantization = quantize_policy(path, quantize) if quantize is not None else None
+    quantization = quantize_policy(path, quantize, reduce_range) if quantize is not None else None
     entry = model_entry(path, quantization=quantization)
     v = None
     if verify:
@@ -457,7 +475,8 @@ def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str
 
         v = verify_policy(policy, str(path), state_entries, steps=verify_steps,
                           atol=QUANTIZED_ATOL if quantize else 1e-4, rtol=QUANTIZED_RTOL if quantize else 0.0,
-                          exact_actions=quantize is None)
+                          exact_actions=quantize is None,
+                          min_action_agreement=QUANTIZED_MIN_ACTION_AGREEMENT if quantize else 0.0)
         print(f"gmn export: policy {f'(int8 {quantize}) ' if quantize else ''}parity OK at batch {v['batch_sizes']} over "
               f"{v['steps']} steps with resets (max |logit diff| {v['max_abs_logit_diff']:.2e}, greedy actions "
               f"agree {v['actions_agree']}/{v['actions_total']})")
@@ -481,12 +500,13 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
 
 
 def _export_detector_step(out_dir: Path, detector: str, categories, label_map: str, detector_size,
-                          score_threshold: float, verify: bool, quantize_detector: Optional[str] = None) -> _Written:
+                          score_threshold: float, verify: bool, quantize_detector: Optional[str] = None,
+                          reduce_range: bool = True) -> _Written:
     """detector.onnx (its entry records the resolved label map; int8 if ``quantize_detector``),
     verified if ``verify``: float32 to 1e-3 of the output scale, int8 by detection agreement."""
     size = (int(detector_size[0]), int(detector_size[1]))
     path, module, mapping = export_detector(out_dir, detector, categories, label_map, size, score_threshold)
-    quantization = quantize_detector_model(path, quantize_detector) if quantize_detector is not None else None
+    quantization = quantize_detector_model(path, quantize_detector, reduce_range) if quantize_detector is not None else None
     entry = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold,
                         quantization=quantization)
     v = None

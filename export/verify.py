@@ -47,11 +47,13 @@ def synthetic_observations(num_nodes: int, steps: int, batch: int, seed: int = 0
 
 @torch.no_grad()
 def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes=(1, 2), steps: int | None = None,
-                  atol: float = 1e-4, seed: int = 0, exact_actions: bool = True, rtol: float = 0.0) -> dict:
+                  atol: float = 1e-4, seed: int = 0, exact_actions: bool = True, rtol: float = 0.0,
+                  min_action_agreement: float = 0.0) -> dict:
     """Returns ``{"batch_sizes", "steps", "resets", "max_abs_logit_diff", "max_abs_value_diff",
     "actions_agree", "actions_total", "atol"}``; raises ParityError on the first disagreement (step,
     row, both action choices, the difference). A step passes when |ONNX - PyTorch| ≤ atol + rtol ·
-    max |PyTorch| for its logits and for its values."""
+    max |PyTorch| for its logits and for its values; the whole run fails when fewer than
+    ``min_action_agreement`` of its greedy actions agree (the int8 check)."""
     config = policy.config
     steps = steps if steps is not None else config.memory_length + 8
     session = make_session(onnx_path)
@@ -103,9 +105,12 @@ def verify_policy(policy, onnx_path: str, state_entries: list[dict], batch_sizes
                     onnx_state[s["name"]] = out[s["output"]]
                 else:  # one_hot_action
                     onnx_state[s["name"]] = np.eye(num_actions, dtype=np.float32)[onnx_action]
+    if agree < min_action_agreement * total:
+        raise ParityError(f"{onnx_path}: greedy actions agree on {agree}/{total} steps, fewer than "
+                          f"{min_action_agreement:.0%} (max |logit diff| {worst_logit:.3g})")
     return {"batch_sizes": list(batch_sizes), "steps": steps, "resets": {str(k): v for k, v in resets.items()},
             "max_abs_logit_diff": worst_logit, "max_abs_value_diff": worst_value, "atol": atol, "rtol": rtol,
-            "actions_agree": agree, "actions_total": total}
+            "actions_agree": agree, "actions_total": total, "min_action_agreement": min_action_agreement}
 
 
 @torch.no_grad()

@@ -37,6 +37,21 @@ WARN_ASPECT_CHANGE = 1.1
 """Warn (once) when resizing changes the aspect ratio by more than this factor (4:3 to a square input)."""
 
 
+def int8_saturates_here(cpuinfo: str | Path = "/proc/cpuinfo") -> bool:
+    """True on an x86 CPU without VNNI (``avx512_vnni`` / ``avx_vnni``): there onnxruntime's u8s8
+    int8 products use ``VPMADDUBSW``, whose int16 pair sums saturate unless the weights are 7-bit
+    (``gmn export --int8_reduce_range true``, the default). False elsewhere or when unknown."""
+    import platform
+
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return False
+    try:
+        flags = next(l for l in Path(cpuinfo).read_text().splitlines() if l.startswith("flags")).split()
+    except (OSError, StopIteration):
+        return False
+    return not ({"avx512_vnni", "avx_vnni"} & set(flags))
+
+
 def read_sidecar(model_dir: str | Path) -> dict:
     """The sidecar of ``model_dir``; ModelMismatch if it is missing or of another schema."""
     path = Path(model_dir) / SIDECAR_NAME
@@ -184,6 +199,7 @@ class EdgeModel:
         self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest), sc)
         self.resnet = self.detector = None
         self._check_features(sc.get("features"))
+        self._check_int8(models)
         # A policy trained on the built-in benchmark: resnet18.onnx also turns the detector's boxes into
         # the benchmark's ROI features (docs/export.md, "Feature source").
         self.roi = "det_boxes" in [i["name"] for i in models.get("resnet", {}).get("inputs", [])]
@@ -216,6 +232,14 @@ class EdgeModel:
         if differ:
             self.log(f"warning: perception features {exported} differ from the policy's training features "
                      f"{trained} ({differ}); the export allowed it (features.override), expect worse behaviour")
+
+    def _check_int8(self, models: dict, saturates: Optional[bool] = None) -> None:
+        """Warn for each model quantized with full 8-bit weights on a CPU where they saturate."""
+        full = [n for n, e in models.items() if e.get("quantization") and not e["quantization"].get("reduce_range")]
+        if full and (int8_saturates_here() if saturates is None else saturates):
+            self.log(f"warning: {', '.join(full)} quantized with full 8-bit weights, and this x86 CPU has no VNNI: "
+                     "its int8 products saturate, so actions may differ from the float32 policy; re-export "
+                     "with --int8_reduce_range true")
 
     def check_frame(self, rgb) -> None:
         """CameraFault unless ``rgb`` is a uint8 (H, W, 3) frame the perception models can take: not

@@ -20,26 +20,3 @@ def checkpoints(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_detr(tmp_path_factory):
     return save_tiny_detr(tmp_path_factory.mktemp("detr") / "detr", COCO_LIKE)
-
-
-def _x86_without_vnni() -> bool:
-    """onnxruntime's u8s8 int8 GEMM on x86 without VNNI uses VPMADDUBSW, which can saturate
-    (onnxruntime's quantization docs, *reduce_range*); measured here on an AMD znver3 host."""
-    import platform
-    from pathlib import Path
-
-    if platform.machine() not in ("x86_64", "AMD64"):
-        return False
-    try:
-        flags = next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags")).split()
-    except (OSError, StopIteration):
-        return False
-    return not ({"avx512_vnni", "avx_vnni"} & set(flags))
-
-
-import pytest  # noqa: E402
-
-INT8_SATURATES = pytest.mark.xfail(
-    _x86_without_vnni(), strict=False,
-    reason="x86 CPU without VNNI: onnxruntime's u8s8 int8 matmuls saturate; int8 error exceeds the parity bound "
-           "(open: quantize with reduce_range on such CPUs)")

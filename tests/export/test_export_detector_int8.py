@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.export.conftest import INT8_SATURATES
 
 from gmn.export.onnx_export import QUANTIZE_DETECTOR, export
 from gmn.export.verify import detection_agreement
@@ -20,13 +19,13 @@ def int8_export(tmp_path_factory, checkpoints, tiny_detr):
     return out, sidecar
 
 
-@INT8_SATURATES
 def test_sidecar_records_quantization_and_agreement(int8_export):
     import onnx
 
     out, sidecar = int8_export
     entry = sidecar["models"]["detector"]
     assert entry["quantization"]["mode"] == "int8" and entry["quantization"]["ops"] == QUANTIZE_DETECTOR["int8"]
+    assert entry["quantization"]["reduce_range"] is True  # 7-bit weights, the default
     assert sidecar["models"]["policy"]["quantization"] is None  # the policy stays float32
     ops = {n.op_type for n in onnx.load(str(out / "detector.onnx")).graph.node}
     assert "DynamicQuantizeLinear" in ops or "DynamicQuantizeMatMul" in ops  # int8 matrix products in the graph

@@ -8,10 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from tests.export.conftest import INT8_SATURATES
 import torch
 
-from gmn.export.onnx_export import export
+from gmn.export.onnx_export import QUANTIZED_ATOL, QUANTIZED_MIN_ACTION_AGREEMENT, QUANTIZED_RTOL, export
 from gmn.export.verify import ParityError, synthetic_observations, verify_policy
 from gmn.models.policy import OBS_KEYS
 from gmn.models.checkpoint import load_policy_from_checkpoint
@@ -116,7 +115,13 @@ def test_failed_verification_keeps_the_previous_export(tmp_path, checkpoints, mo
     assert not [p for p in tmp_path.parent.iterdir() if p.name.startswith(f".{tmp_path.name}.export-")]
 
 
-@INT8_SATURATES
+def _int8_weights(path) -> list[np.ndarray]:
+    import onnx
+    from onnx import numpy_helper
+
+    return [numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer if t.data_type == onnx.TensorProto.INT8]
+
+
 @pytest.mark.parametrize("mode", ["lstm", "all"])
 def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, checkpoints, mode):
     import onnx
@@ -131,8 +136,13 @@ def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, che
     assert "DynamicQuantizeLSTM" in ops and "LSTM" not in ops
     assert bool(ops & {"DynamicQuantizeMatMul", "MatMulInteger"}) == (mode == "all")
     assert entry["bytes"] < fp32["models"]["policy"]["bytes"]
+    # 7-bit weights by default (reduce_range): exact u8s8 products on x86 without VNNI too
+    assert entry["quantization"]["reduce_range"] is True and "7-bit" in entry["quantization"]["weights"]
+    weights = _int8_weights(tmp_path / "int8" / "policy.onnx")
+    assert weights and max(int(np.abs(w.astype(np.int16)).max()) for w in weights) <= 64
     v = sidecar["verification"]["policy"]
-    assert (v["atol"], v["rtol"]) == (1e-2, 5e-2) and v["max_abs_logit_diff"] > 1e-4  # really not the fp32 graph
+    assert (v["atol"], v["rtol"]) == (QUANTIZED_ATOL, QUANTIZED_RTOL) and v["max_abs_logit_diff"] > 1e-4  # not fp32
+    assert v["min_action_agreement"] == QUANTIZED_MIN_ACTION_AGREEMENT
     assert v["actions_total"] == 3 * v["steps"] and v["actions_agree"] >= 0.9 * v["actions_total"]
     # same IO contract as the float32 export: the runtime runs it unchanged
     assert entry["inputs"] == fp32["models"]["policy"]["inputs"] and entry["outputs"] == fp32["models"]["policy"]["outputs"]
@@ -140,6 +150,49 @@ def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, che
     obs = synthetic_observations(22, 1, 1)[0]
     logits, value, _ = edge.policy.step(obs, edge.policy.initial_state(1))
     assert logits.shape == (1, 6) and np.isfinite(logits).all()
+
+
+def test_full_range_int8_uses_8_bits_and_the_runtime_warns_where_it_saturates(tmp_path, checkpoints):
+    from gmn_edge.model import EdgeModel
+
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path), resnet=False, quantize="lstm",
+                     int8_reduce_range=False, verify=False)
+    q = sidecar["models"]["policy"]["quantization"]
+    assert q["reduce_range"] is False and "full 8-bit" in q["weights"]
+    assert max(int(np.abs(w.astype(np.int16)).max()) for w in _int8_weights(tmp_path / "policy.onnx")) > 64
+    from gmn_edge.model import int8_saturates_here
+
+    logs: list[str] = []
+    edge = EdgeModel(str(tmp_path), perception=False, log=logs.append)  # warns at start on this host iff it saturates
+    assert sum("8-bit" in m for m in logs) == int(int8_saturates_here())
+    logs.clear()
+    edge._check_int8(sidecar["models"], saturates=False)
+    assert not logs
+    edge._check_int8(sidecar["models"], saturates=True)
+    assert len(logs) == 1 and "policy" in logs[0] and "--int8_reduce_range true" in logs[0]
+
+
+def test_too_few_agreeing_actions_fail_the_verification(tmp_path, checkpoints):
+    """The int8 check's action-agreement floor (here set above 100 % so that even float32 misses it)."""
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path), resnet=False, verify=False)
+    policy, _ = load_policy_from_checkpoint(str(checkpoints["stream"]))
+    with pytest.raises(ParityError, match=r"greedy actions agree on (\d+)/\1 steps, fewer than 101%"):
+        verify_policy(policy.eval(), str(tmp_path / "policy.onnx"), sidecar["state"], min_action_agreement=1.01)
+
+
+def test_int8_saturates_here_reads_the_cpu_flags(tmp_path, monkeypatch):
+    import platform
+
+    from gmn_edge.model import int8_saturates_here
+
+    monkeypatch.setattr(platform, "machine", lambda: "x86_64")
+    for flags, expected in [("fpu avx2 fma", True), ("fpu avx2 avx512f avx512_vnni", False), ("avx2 avx_vnni", False)]:
+        (tmp_path / "cpuinfo").write_text(f"processor : 0\nflags\t\t: {flags}\n")
+        assert int8_saturates_here(tmp_path / "cpuinfo") is expected
+    assert int8_saturates_here(tmp_path / "missing") is False  # unknown: no warning
+    monkeypatch.setattr(platform, "machine", lambda: "aarch64")
+    (tmp_path / "cpuinfo").write_text("flags : fp asimd\n")
+    assert int8_saturates_here(tmp_path / "cpuinfo") is False
 
 
 def test_unknown_quantize_mode_is_a_value_error(tmp_path, checkpoints):
