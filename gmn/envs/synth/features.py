@@ -14,6 +14,7 @@ the exporter and the robot can rebuild the same backbone with :func:`build_resne
 from __future__ import annotations
 
 import os
+import warnings
 
 import torch
 import torch.nn.functional as F
@@ -53,15 +54,54 @@ class Perception(nn.Module):
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
 
+        self._ort = None  # an onnxruntime session of trunk(), set by use_onnxruntime()
+
+    def trunk(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (B, 3, 224, 224) normalised -> (conv5 (B, 512, 7, 7), conv4 (B, 256, 14, 14))."""
+        c4 = self.stem(x)
+        return self.layer4(c4), c4
+
+    def use_onnxruntime(self, threads: int) -> "Perception":
+        """Run ``trunk`` through onnxruntime from now on (fp32, same weights; CPU only): on a CPU
+        without native bf16 it is faster than eager fp32 (docs/benchmark.md, *Features*)."""
+        import io
+
+        import onnxruntime as ort
+
+        class _Trunk(nn.Module):
+            def __init__(self, p: "Perception") -> None:
+                super().__init__()
+                self.p = p
+
+            def forward(self, x):
+                return self.p.trunk(x)
+
+        buf = io.BytesIO()
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+            torch.onnx.export(_Trunk(self).eval(), (torch.zeros(1, 3, 224, 224),), buf, input_names=["x"],
+                              output_names=["c5", "c4"], dynamic_axes={"x": {0: "B"}, "c5": {0: "B"}, "c4": {0: "B"}},
+                              opset_version=17, dynamo=False)
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = max(1, int(threads))
+        self._ort = ort.InferenceSession(buf.getvalue(), opts, providers=["CPUExecutionProvider"])
+        return self
+
+    @property
+    def runtime(self) -> str:
+        return "onnxruntime" if self._ort is not None else "torch"
+
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """images (B, H, W, 3) uint8 -> (conv5 (B, 512, 7, 7), conv4 (B, 256, 14, 14)), float32."""
         if images.dim() != 4 or images.shape[-1] != 3:
             raise ValueError(f"images must be (B, H, W, 3) uint8, got {tuple(images.shape)}")
         x = images.permute(0, 3, 1, 2).float() / 255.0  # (B, 3, H, W)
         x = F.interpolate(x, size=(224, 224), mode="bilinear", align_corners=False, antialias=True)
-        x = ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
-        c4 = self.stem(x)
-        c5 = self.layer4(c4)
+        x = (x - self.mean) / self.std
+        if self._ort is not None:
+            c5, c4 = self._ort.run(None, {"x": x.float().contiguous().numpy()})
+            return torch.from_numpy(c5), torch.from_numpy(c4)
+        c5, c4 = self.trunk(x.contiguous(memory_format=torch.channels_last))
         return c5.float().contiguous(), c4.float().contiguous()
 
     def roi_features(self, c5: torch.Tensor, c4: torch.Tensor, boxes: torch.Tensor, image_size: int) -> torch.Tensor:
@@ -72,6 +112,19 @@ class Perception(nn.Module):
         b5 = roi_align(c5, boxes, output_size=1, spatial_scale=c5.shape[-1] / image_size, sampling_ratio=2, aligned=True)
         feats = torch.cat([b4.flatten(1), b5.flatten(1)], dim=1)  # (R, 1536)
         return feats @ self.projection
+
+
+def resolve_runtime(runtime: str, device: torch.device, autocast_dtype: torch.dtype | None) -> str:
+    """``auto``: onnxruntime for fp32 on the CPU (faster there, docs/benchmark.md), else torch
+    (bf16 autocast and CUDA stay in torch)."""
+    if runtime not in ("auto", "torch", "onnxruntime"):
+        raise ValueError(f"runtime must be 'auto', 'torch' or 'onnxruntime', got {runtime!r}")
+    if runtime == "onnxruntime" and (device.type != "cpu" or autocast_dtype is not None):
+        raise ValueError(f"runtime='onnxruntime' runs fp32 on the CPU only (device {device.type}, "
+                         f"precision {'bf16' if autocast_dtype is not None else 'fp32'}): use precision='fp32', device='cpu'")
+    if runtime == "auto":
+        return "onnxruntime" if device.type == "cpu" and autocast_dtype is None else "torch"
+    return runtime
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from gmn.data.vocabulary import ROOM_TYPE_OFFSETS, load_vocabulary
 from gmn.observation import ROI_FEATURES, feature_source
 from gmn.envs.synth.detector import VISIBILITY_DISTANCE, detect, visible_objects
-from gmn.envs.synth.features import Perception, resolve_precision
+from gmn.envs.synth.features import Perception, resolve_precision, resolve_runtime
 from gmn.envs.synth.grid import ROTATIONS, parse_state_key, reachable_points, state_graph
 from gmn.envs.synth.layout import GRID, WALL_HEIGHT, Scene, make_scene, replace_object
 from gmn.envs.synth.render import CAMERA_HEIGHT, FOV_DEG, IMAGE_SIZE, Renderer
@@ -269,7 +269,7 @@ def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, percept
     meta = {
         "scene": name, "room_type": room_type, "seed": seed, "generator": _generator_version(),
         "vocabulary": vocab.name, "resnet_weights": perception.weights_tag,
-        "resnet_precision": "bf16" if autocast_dtype == torch.bfloat16 else "fp32",
+        "resnet_precision": "bf16" if autocast_dtype == torch.bfloat16 else "fp32", "resnet_runtime": perception.runtime,
         "feature_source": feature_source(ROI_FEATURES, perception.weights_tag, perception.seed),
         "camera": {"height": CAMERA_HEIGHT, "fov": FOV_DEG, "image_size": IMAGE_SIZE, "rotations": list(ROTATIONS),
                    "horizons": [0, 30], "grid_size": GRID, "visibility_distance": VISIBILITY_DISTANCE},
@@ -293,7 +293,7 @@ def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, percept
 def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room_types: list[str] | None = None,
           vocabulary: str = "ai2thor", images: bool = True, room_size: tuple[float, float] | None = None,
           batch_size: int = 32, precision: str = "auto", device: str = "auto", backbone_seed: int = 0,
-          progress: bool = True) -> list[dict]:
+          progress: bool = True, runtime: str = "auto") -> list[dict]:
     """Generate the built-in procedural benchmark in the offline scene format.
 
     Args:
@@ -309,6 +309,8 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
         device: torch device for the ResNet (auto: cuda if available).
         backbone_seed: seed of the random ResNet init when no ImageNet weights are cached.
         progress: show progress bars.
+        runtime: what runs the ResNet trunk: auto (onnxruntime for fp32 on the CPU, else torch),
+            torch or onnxruntime; the ROI features stay in torch. Recorded as ``resnet_runtime``.
     Returns:
         one dict of figures per scene generated now (skipped scenes are not listed).
     """
@@ -321,12 +323,14 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
         room_size = (float(room_size[0]), float(room_size[1]))
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    if runtime not in ("auto", "torch", "onnxruntime"):
+        raise ValueError(f"runtime must be 'auto', 'torch' or 'onnxruntime', got {runtime!r}")
     splits = make_splits(scenes_per_type)
     root = Path(out)
     claim_output_folder(root)
     with generation_lock(root):
         stats = _generate(root, types, scenes_per_type, seed, vocab, images, room_size, batch_size, precision,
-                          device, backbone_seed, progress)
+                          device, backbone_seed, progress, runtime)
         # Written last: a reader that finds splits.json finds every scene it lists finished.
         _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
                                            for s, ks in splits.items()})
@@ -335,7 +339,7 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
 
 def _generate(root: Path, types: list[str], scenes_per_type: int, seed: int, vocab, images: bool,
               room_size: tuple[float, float] | None, batch_size: int, precision: str, device: str,
-              backbone_seed: int, progress: bool) -> list[dict]:
+              backbone_seed: int, progress: bool, runtime: str = "auto") -> list[dict]:
     """Write every scene of ``types`` × ``scenes_per_type`` not yet finished (under the lock)."""
     todo = [(f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}", t) for t in types for k in range(1, scenes_per_type + 1)]
     todo = [(n, t) for n, t in todo if not (root / n / "metadata.json").is_file()]
@@ -346,6 +350,8 @@ def _generate(root: Path, types: list[str], scenes_per_type: int, seed: int, voc
     autocast_dtype = resolve_precision(precision, dev)
     if autocast_dtype is not None and dev.type == "cpu":
         perception = perception.to(memory_format=torch.channels_last)
+    if resolve_runtime(runtime, dev, autocast_dtype) == "onnxruntime":
+        perception.use_onnxruntime(torch.get_num_threads())
     stats = []
     for name, t in tqdm(todo, desc="scenes", unit="scene", disable=not progress):
         s = write_scene(root, name, t, scene_seed(seed, name), vocab, perception, dev, autocast_dtype,

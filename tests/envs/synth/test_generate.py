@@ -151,3 +151,41 @@ def test_bad_arguments(tmp_path):
         synth(str(tmp_path), room_types=["garage"], progress=False)
     with pytest.raises(ValueError, match="scenes_per_type"):
         synth(str(tmp_path), scenes_per_type=0, progress=False)
+
+
+def test_resnet_runtime_is_recorded_and_both_runtimes_give_the_same_features(root):
+    """The trunk runs in onnxruntime for fp32 on the CPU (faster there) and in torch otherwise; the
+    features agree with torch's to float tolerance, so either generates the same benchmark."""
+    import torch
+
+    from gmn.envs.synth.features import Perception, resolve_precision, resolve_runtime
+
+    scene = root / "FloorPlan401"
+    meta = json.loads((scene / "metadata.json").read_text())
+    cpu = torch.device("cpu")
+    assert meta["resnet_runtime"] == resolve_runtime("auto", cpu, resolve_precision("auto", cpu))
+    with h5py.File(scene / "images.hdf5") as f:
+        keys = sorted(f.keys())[:4]
+        images = torch.from_numpy(np.stack([f[k][:] for k in keys]))  # (4, 300, 300, 3)
+    with torch.inference_mode():
+        ref, ref4 = Perception(seed=0)(images)
+        ort5, ort4 = Perception(seed=0).use_onnxruntime(1)(images)
+    for got, want in ((ort5, ref), (ort4, ref4)):
+        assert got.shape == want.shape and float((got - want).abs().max() / want.abs().max()) < 1e-4
+    if meta["resnet_precision"] == "fp32":  # the stored maps are the fp32 features of these frames
+        with h5py.File(scene / "resnet18_featuremap.hdf5") as f:
+            stored = torch.from_numpy(np.concatenate([f[k][:] for k in keys]))
+        assert float((stored - ref).abs().max() / ref.abs().max()) < 1e-4
+
+
+def test_bad_runtime(tmp_path):
+    import torch
+
+    from gmn.envs.synth.features import resolve_runtime
+
+    with pytest.raises(ValueError, match="runtime must be"):
+        synth(str(tmp_path), runtime="tensorrt", progress=False)
+    with pytest.raises(ValueError, match="fp32 on the CPU only"):
+        resolve_runtime("onnxruntime", torch.device("cpu"), torch.bfloat16)
+    assert resolve_runtime("auto", torch.device("cpu"), torch.bfloat16) == "torch"
+    assert resolve_runtime("auto", torch.device("cpu"), None) == "onnxruntime"
