@@ -84,6 +84,8 @@ class Perception(nn.Module):
                               opset_version=17, dynamo=False)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = max(1, int(threads))
+        # No busy-waiting between calls: rendering runs between batches and needs the cores.
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self._ort = ort.InferenceSession(buf.getvalue(), opts, providers=["CPUExecutionProvider"])
         return self
 
