@@ -152,7 +152,7 @@ def export_policy(policy: nn.Module, out_dir: Path) -> tuple[Path, list[dict], l
     return path, entries, observation
 
 
-def _quantize_dynamic(path: Path, ops: list[str], reduce_range: bool = True) -> None:
+def _quantize_dynamic(path: Path, ops: list[str], reduce_range: bool) -> None:
     """Rewrite ``path`` with int8 weights (per output channel) for the ONNX ``ops``, atomically.
     ``reduce_range``: 7-bit weights, so x86 CPUs without VNNI (whose u8s8 ``VPMADDUBSW`` sums pairs
     into a saturating int16) stay exact in their integer products (docs/export.md, "int8 on x86")."""
@@ -369,8 +369,8 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
-                 resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch=False,
-                 quantize_detector=None, int8_reduce_range=True) -> dict:
+                 resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
+                 quantize_detector, int8_reduce_range) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 
@@ -463,7 +463,7 @@ class _Written(NamedTuple):
 
 
 def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str], verify: bool,
-                        verify_steps: Optional[int], reduce_range: bool = True) -> tuple[_Written, list[dict], list[dict]]:
+                        verify_steps: Optional[int], reduce_range: bool) -> tuple[_Written, list[dict], list[dict]]:
     """policy.onnx (int8 if ``quantize``), verified if ``verify``; also returns the sidecar's state
     entries and observation inputs."""
     path, state_entries, observation = export_policy(policy, out_dir)
@@ -500,8 +500,8 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
 
 
 def _export_detector_step(out_dir: Path, detector: str, categories, label_map: str, detector_size,
-                          score_threshold: float, verify: bool, quantize_detector: Optional[str] = None,
-                          reduce_range: bool = True) -> _Written:
+                          score_threshold: float, verify: bool, quantize_detector: Optional[str],
+                          reduce_range: bool) -> _Written:
     """detector.onnx (its entry records the resolved label map; int8 if ``quantize_detector``),
     verified if ``verify``: float32 to 1e-3 of the output scale, int8 by detection agreement."""
     size = (int(detector_size[0]), int(detector_size[1]))

@@ -233,10 +233,10 @@ class EdgeModel:
             self.log(f"warning: perception features {exported} differ from the policy's training features "
                      f"{trained} ({differ}); the export allowed it (features.override), expect worse behaviour")
 
-    def _check_int8(self, models: dict, saturates: Optional[bool] = None) -> None:
+    def _check_int8(self, models: dict) -> None:
         """Warn for each model quantized with full 8-bit weights on a CPU where they saturate."""
         full = [n for n, e in models.items() if e.get("quantization") and not e["quantization"].get("reduce_range")]
-        if full and (int8_saturates_here() if saturates is None else saturates):
+        if full and int8_saturates_here():
             self.log(f"warning: {', '.join(full)} quantized with full 8-bit weights, and this x86 CPU has no VNNI: "
                      "its int8 products saturate, so actions may differ from the float32 policy; re-export "
                      "with --int8_reduce_range true")

@@ -152,7 +152,7 @@ def test_int8_export_is_smaller_close_and_runs_in_the_edge_runtime(tmp_path, che
     assert logits.shape == (1, 6) and np.isfinite(logits).all()
 
 
-def test_full_range_int8_uses_8_bits_and_the_runtime_warns_where_it_saturates(tmp_path, checkpoints):
+def test_full_range_int8_uses_8_bits_and_the_runtime_warns_where_it_saturates(tmp_path, checkpoints, monkeypatch):
     from gmn_edge.model import EdgeModel
 
     sidecar = export(str(checkpoints["stream"]), str(tmp_path), resnet=False, quantize="lstm",
@@ -166,9 +166,13 @@ def test_full_range_int8_uses_8_bits_and_the_runtime_warns_where_it_saturates(tm
     edge = EdgeModel(str(tmp_path), perception=False, log=logs.append)  # warns at start on this host iff it saturates
     assert sum("8-bit" in m for m in logs) == int(int8_saturates_here())
     logs.clear()
-    edge._check_int8(sidecar["models"], saturates=False)
+    import gmn_edge.model
+
+    monkeypatch.setattr(gmn_edge.model, "int8_saturates_here", lambda: False)
+    edge._check_int8(sidecar["models"])
     assert not logs
-    edge._check_int8(sidecar["models"], saturates=True)
+    monkeypatch.setattr(gmn_edge.model, "int8_saturates_here", lambda: True)
+    edge._check_int8(sidecar["models"])
     assert len(logs) == 1 and "policy" in logs[0] and "--int8_reduce_range true" in logs[0]
 
 

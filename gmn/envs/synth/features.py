@@ -101,7 +101,7 @@ class Perception(nn.Module):
         x = F.interpolate(x, size=(224, 224), mode="bilinear", align_corners=False, antialias=True)
         x = (x - self.mean) / self.std
         if self._ort is not None:
-            c5, c4 = self._ort.run(None, {"x": x.float().contiguous().numpy()})
+            c5, c4 = self._ort.run(None, {"x": x.contiguous().numpy()})
             return torch.from_numpy(c5), torch.from_numpy(c4)
         c5, c4 = self.trunk(x.contiguous(memory_format=torch.channels_last))
         return c5.float().contiguous(), c4.float().contiguous()
@@ -116,11 +116,19 @@ class Perception(nn.Module):
         return feats @ self.projection
 
 
+RUNTIMES = ("auto", "torch", "onnxruntime")
+"""What runs the ResNet trunk in generation (``synth(runtime=...)``)."""
+
+
+def check_runtime(runtime: str) -> None:
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {list(RUNTIMES)}, got {runtime!r}")
+
+
 def resolve_runtime(runtime: str, device: torch.device, autocast_dtype: torch.dtype | None) -> str:
     """``auto``: onnxruntime for fp32 on the CPU (faster there, docs/benchmark.md), else torch
     (bf16 autocast and CUDA stay in torch)."""
-    if runtime not in ("auto", "torch", "onnxruntime"):
-        raise ValueError(f"runtime must be 'auto', 'torch' or 'onnxruntime', got {runtime!r}")
+    check_runtime(runtime)
     if runtime == "onnxruntime" and (device.type != "cpu" or autocast_dtype is not None):
         raise ValueError(f"runtime='onnxruntime' runs fp32 on the CPU only (device {device.type}, "
                          f"precision {'bf16' if autocast_dtype is not None else 'fp32'}): use precision='fp32', device='cpu'")

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from gmn.data.vocabulary import ROOM_TYPE_OFFSETS, load_vocabulary
 from gmn.observation import ROI_FEATURES, feature_source
 from gmn.envs.synth.detector import VISIBILITY_DISTANCE, detect, visible_objects
-from gmn.envs.synth.features import Perception, resolve_precision, resolve_runtime
+from gmn.envs.synth.features import Perception, check_runtime, resolve_precision, resolve_runtime
 from gmn.envs.synth.grid import ROTATIONS, parse_state_key, reachable_points, state_graph
 from gmn.envs.synth.layout import GRID, WALL_HEIGHT, Scene, make_scene, replace_object
 from gmn.envs.synth.render import CAMERA_HEIGHT, FOV_DEG, IMAGE_SIZE, Renderer
@@ -323,8 +323,7 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
         room_size = (float(room_size[0]), float(room_size[1]))
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    if runtime not in ("auto", "torch", "onnxruntime"):
-        raise ValueError(f"runtime must be 'auto', 'torch' or 'onnxruntime', got {runtime!r}")
+    check_runtime(runtime)  # before any work: bad input leaves the folder untouched
     splits = make_splits(scenes_per_type)
     root = Path(out)
     claim_output_folder(root)
