@@ -26,7 +26,7 @@ import os
 import shutil
 import time
 import zlib
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -293,7 +293,7 @@ def write_scene(root: Path, name: str, room_type: str, seed: int, vocab, percept
 def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room_types: list[str] | None = None,
           vocabulary: str = "ai2thor", images: bool = True, room_size: tuple[float, float] | None = None,
           batch_size: int = 32, precision: str = "auto", device: str = "auto", backbone_seed: int = 0,
-          progress: bool = True, runtime: str = "auto") -> list[dict]:
+          progress: bool = True, runtime: str = "auto", workers: int | None = None) -> list[dict]:
     """Generate the built-in procedural benchmark in the offline scene format.
 
     Args:
@@ -311,6 +311,12 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
         progress: show progress bars.
         runtime: what runs the ResNet trunk: auto (onnxruntime for fp32 on the CPU, else torch),
             torch or onnxruntime; the ROI features stay in torch. Recorded as ``resnet_runtime``.
+        workers: scenes generated side by side, each process with ``threads // workers`` ResNet
+            threads (``threads`` = torch's thread count). Default: one per thread on the CPU (at most
+            8), one on CUDA. Rendering is single-threaded, so on the CPU two 1-thread workers keep
+            both cores busy where one 2-thread process leaves one idle while it renders
+            (docs/benchmark.md, *Workers*). The thread count per worker does not depend on how many
+            scenes are left, so a resumed run writes the same bytes as an uninterrupted one.
     Returns:
         one dict of figures per scene generated now (skipped scenes are not listed).
     """
@@ -324,39 +330,85 @@ def synth(out: str = "data/synth", scenes_per_type: int = 2, seed: int = 0, room
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     check_runtime(runtime)  # before any work: bad input leaves the folder untouched
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1 (or None for one per CPU thread), got {workers!r}")
     splits = make_splits(scenes_per_type)
     root = Path(out)
     claim_output_folder(root)
     with generation_lock(root):
         stats = _generate(root, types, scenes_per_type, seed, vocab, images, room_size, batch_size, precision,
-                          device, backbone_seed, progress, runtime)
+                          device, backbone_seed, progress, runtime, workers)
         # Written last: a reader that finds splits.json finds every scene it lists finished.
         _write_json(root / "splits.json", {s: [f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}" for t in types for k in ks]
                                            for s, ks in splits.items()})
     return stats
 
 
+MAX_AUTO_WORKERS = 8
+
+
+def resolve_workers(workers: int | None, device: torch.device, threads: int) -> tuple[int, int]:
+    """-> (worker processes, ResNet threads per worker) for ``threads`` CPU threads."""
+    if workers is None:
+        workers = 1 if device.type == "cuda" else max(1, min(threads, MAX_AUTO_WORKERS))
+    return workers, max(1, threads // workers)
+
+
+def _make_perception(backbone_seed: int, dev: torch.device, precision: str, runtime: str, threads: int):
+    """The ResNet perception of one generating process -> (perception, autocast dtype)."""
+    perception = Perception(backbone_seed).to(dev).eval()
+    autocast_dtype = resolve_precision(precision, dev)
+    if autocast_dtype is not None and dev.type == "cpu":
+        perception = perception.to(memory_format=torch.channels_last)
+    if resolve_runtime(runtime, dev, autocast_dtype) == "onnxruntime":
+        perception.use_onnxruntime(threads)
+    return perception, autocast_dtype
+
+
+_WORKER: dict = {}  # a worker process's perception, built once by _worker_init
+
+
+def _worker_init(backbone_seed: int, device: str, precision: str, runtime: str, threads: int) -> None:
+    torch.set_num_threads(threads)
+    dev = torch.device(device)
+    _WORKER["dev"] = dev
+    _WORKER["perception"], _WORKER["autocast_dtype"] = _make_perception(backbone_seed, dev, precision, runtime, threads)
+
+
+def _worker_scene(args: tuple) -> dict:
+    root, name, t, seed, vocab, images, room_size, batch_size = args
+    return write_scene(root, name, t, seed, vocab, _WORKER["perception"], _WORKER["dev"], _WORKER["autocast_dtype"],
+                       images=images, room_size=room_size, batch_size=batch_size, progress=False)
+
+
 def _generate(root: Path, types: list[str], scenes_per_type: int, seed: int, vocab, images: bool,
               room_size: tuple[float, float] | None, batch_size: int, precision: str, device: str,
-              backbone_seed: int, progress: bool, runtime: str = "auto") -> list[dict]:
+              backbone_seed: int, progress: bool, runtime: str, workers: int | None) -> list[dict]:
     """Write every scene of ``types`` × ``scenes_per_type`` not yet finished (under the lock)."""
     todo = [(f"FloorPlan{ROOM_TYPE_OFFSETS[t] + k}", t) for t in types for k in range(1, scenes_per_type + 1)]
     todo = [(n, t) for n, t in todo if not (root / n / "metadata.json").is_file()]
     if not todo:
         return []
     dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device)
-    perception = Perception(backbone_seed).to(dev).eval()
-    autocast_dtype = resolve_precision(precision, dev)
-    if autocast_dtype is not None and dev.type == "cpu":
-        perception = perception.to(memory_format=torch.channels_last)
-    if resolve_runtime(runtime, dev, autocast_dtype) == "onnxruntime":
-        perception.use_onnxruntime(torch.get_num_threads())
+    n_workers, threads = resolve_workers(workers, dev, torch.get_num_threads())
+    jobs = [(root, name, t, scene_seed(seed, name), vocab, images, room_size, batch_size) for name, t in todo]
+    if n_workers == 1:  # in this process, with per-scene progress bars
+        perception, autocast_dtype = _make_perception(backbone_seed, dev, precision, runtime, threads)
+        pool = nullcontext()
+        scenes = (write_scene(*job[:5], perception, dev, autocast_dtype, images=images, room_size=room_size,
+                              batch_size=batch_size, progress=progress) for job in jobs)
+    else:  # spawned, not forked: a fork would inherit torch's and onnxruntime's thread pools half-made
+        import multiprocessing
+
+        pool = multiprocessing.get_context("spawn").Pool(min(n_workers, len(jobs)), initializer=_worker_init,
+                                                         initargs=(backbone_seed, str(dev), precision, runtime, threads))
+        scenes = pool.imap_unordered(_worker_scene, jobs)
     stats = []
-    for name, t in tqdm(todo, desc="scenes", unit="scene", disable=not progress):
-        s = write_scene(root, name, t, scene_seed(seed, name), vocab, perception, dev, autocast_dtype,
-                        images=images, room_size=room_size, batch_size=batch_size, progress=progress)
-        stats.append(s)
-        if progress:
-            tqdm.write(f"{name}: {s['states']} states, {s['objects']} objects, {s['seconds']:.1f} s "
-                       f"(render {s['render_s']:.1f} s, resnet {s['net_s']:.1f} s)")
-    return stats
+    with pool:
+        for s in tqdm(scenes, total=len(jobs), desc="scenes", unit="scene", disable=not progress):
+            stats.append(s)
+            if progress:
+                tqdm.write(f"{s['scene']}: {s['states']} states, {s['objects']} objects, {s['seconds']:.1f} s "
+                           f"(render {s['render_s']:.1f} s, resnet {s['net_s']:.1f} s)")
+    order = {name: i for i, (name, _) in enumerate(todo)}
+    return sorted(stats, key=lambda s: order[s["scene"]])  # workers finish out of order

@@ -189,3 +189,44 @@ def test_bad_runtime(tmp_path):
         resolve_runtime("onnxruntime", torch.device("cpu"), torch.bfloat16)
     assert resolve_runtime("auto", torch.device("cpu"), torch.bfloat16) == "torch"
     assert resolve_runtime("auto", torch.device("cpu"), None) == "onnxruntime"
+
+
+def test_workers_write_the_bytes_one_process_writes(root, tmp_path):
+    """Scenes generated side by side in spawned workers are the bytes each gets alone at the same
+    ResNet thread count (the fixture's run), and come back in scene order."""
+    import torch
+
+    from gmn.envs.synth.generate import resolve_workers
+
+    threads = torch.get_num_threads()
+    _, per_worker = resolve_workers(None, torch.device("cpu"), threads)  # what the fixture ran at
+    stats = synth(str(tmp_path), scenes_per_type=2, seed=3, room_types=["bathroom"], room_size=ROOM, progress=False,
+                  workers=max(2, threads // per_worker))
+    assert [s["scene"] for s in stats] == ["FloorPlan401", "FloorPlan402"]
+    assert _hashes(tmp_path / "FloorPlan401") == _hashes(root / "FloorPlan401")
+    assert (tmp_path / "FloorPlan402" / "metadata.json").is_file() and (tmp_path / "splits.json").is_file()
+    torch.set_num_threads(per_worker)  # the in-process path at the same thread count writes the same bytes
+    try:
+        alone = tmp_path / "alone"
+        assert [s["scene"] for s in synth(str(alone), scenes_per_type=1, seed=3, room_types=["bathroom"],
+                                          room_size=ROOM, progress=False, workers=1)] == ["FloorPlan401"]
+    finally:
+        torch.set_num_threads(threads)
+    assert _hashes(alone / "FloorPlan401") == _hashes(root / "FloorPlan401")
+
+
+def test_resolve_workers_and_bad_workers(tmp_path):
+    import torch
+
+    from gmn.envs.synth.generate import MAX_AUTO_WORKERS, resolve_workers
+
+    cpu, cuda = torch.device("cpu"), torch.device("cuda")
+    assert resolve_workers(None, cpu, 2) == (2, 1)  # the 2-core default: two 1-thread workers
+    assert resolve_workers(None, cpu, 1) == (1, 1)
+    assert resolve_workers(None, cpu, 32) == (MAX_AUTO_WORKERS, 32 // MAX_AUTO_WORKERS)
+    assert resolve_workers(None, cuda, 8) == (1, 8)  # one process feeds the GPU
+    assert resolve_workers(3, cpu, 2) == (3, 1)
+    for bad in (0, -1, True, 1.5, "2"):
+        with pytest.raises(ValueError, match="workers must be"):
+            synth(str(tmp_path), workers=bad, progress=False)
+    assert not any(tmp_path.iterdir())  # refused before anything was written
