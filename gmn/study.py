@@ -250,10 +250,11 @@ def publish_run(run_dir: Path, dest: Path) -> None:
             atomic_write_text(dest / f, (run_dir / f).read_text())
 
 
-def restore_published(spec: StudySpec, runs: list["RunPlan"]) -> list[str]:
+def restore_published(spec: StudySpec, runs: list["RunPlan"], dry: bool = False) -> list[str]:
     """Runs finished in an earlier sitting (possibly on another machine) and published to
     ``spec.publish``: copied back into the study folder, so they count as done and feed the report.
-    Only a published run of the same experiment (same spec digest) is taken; the names restored."""
+    Only a published run of the same experiment (same spec digest) is taken; the names restored
+    (with ``dry``, the names that would be, nothing copied: what ``--dry_run`` shows)."""
     if spec.publish is None:
         return []
     restored = []
@@ -269,7 +270,8 @@ def restore_published(spec: StudySpec, runs: list["RunPlan"]) -> list[str]:
             print(f"gmn study: {src} is not a finished run of this spec (digest {info.get('spec_digest')}); "
                   f"{r.name} runs again", flush=True)
             continue
-        publish_run(src, r.dir)  # the same copy back: test_results.json first, run.json last
+        if not dry:
+            publish_run(src, r.dir)  # the same copy back: test_results.json first, run.json last
         restored.append(r.name)
     return restored
 
@@ -548,12 +550,16 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
                              f"some of {list(spec.rows)}" + (f"; unknown: {unknown}" if unknown else ""))
     commit = git_commit()
     if dry_run:
+        published = set(restore_published(spec, runs, dry=True))  # a new checkout's real run takes these back
         print(f"gmn study {spec.name}: {len(runs)} runs ({len(spec.rows)} rows × {len(spec.seeds)} seeds) in {spec.out}")
         for r in runs:
-            state = "done" if r.done() else r.info().get("status", "pending")
+            state = ("done" if r.done() else f"done (published in {spec.publish}; taken back on the first run)"
+                     if r.name in published else r.info().get("status", "pending"))
             print(f"  {r.name:<28} {state}")
-        print(progress_line(runs, 0, spec.workers))
-        return {"out": str(spec.out), "done": sum(r.done() for r in runs), "total": len(runs), "failed": [], "report": None}
+        done = sum(r.done() for r in runs) + len(published)
+        print(f"gmn study: {done}/{len(runs)} runs done" + (f" ({len(published)} of them published, not yet taken back)"
+                                                          if published else ""))
+        return {"out": str(spec.out), "done": done, "total": len(runs), "failed": [], "report": None}
 
     spec.out.mkdir(parents=True, exist_ok=True)
     lock = (spec.out / ".study.lock").open("a")

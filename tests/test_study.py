@@ -222,6 +222,9 @@ def test_a_published_run_of_another_experiment_is_not_taken(tmp_path, capsys):
     _published_run(spec_path, "full", 1, wall_s=900.0, digest="0123456789abcdef")
     spec = load_spec(spec_path)
     runs = plan(spec)
+    dry = study(str(spec_path), dry_run=True)  # a new checkout's dry run counts the published run, copies nothing
+    assert dry["done"] == 1 and "full/seed0                   done (published" in capsys.readouterr().out
+    assert not runs[0].done()
     assert restore_published(spec, runs) == ["full/seed0"]
     assert "not a finished run of this spec" in capsys.readouterr().out
     assert runs[0].done() and not runs[1].done()
