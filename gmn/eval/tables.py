@@ -485,15 +485,19 @@ def table_other(selected: dict) -> Table | None:
 
 
 def table_sources(selected: dict) -> Table:
-    """Which results file filled which row, with its evaluation settings (so nothing is unattributed)."""
-    t = Table("sources", "Sources", ["Benchmark", "Row", "Run", "T", "d", "episodes × runs", "greedy", "checkpoint"], [])
+    """Which results file filled which row, with its evaluation settings and its own SR (so nothing
+    is unattributed, and a row's seeds can be read one by one)."""
+    t = Table("sources", "Sources", ["Benchmark", "Row", "Run", "T", "d", "episodes × runs", "greedy",
+                                     "SR ALL / L≥5 (%, mean)", "greedy SR ALL / L≥5 (%)", "checkpoint"], [])
     for bench in sorted(selected):
         for key, rs in selected[bench].items():
             for r in rs:
                 res = r.results
+                sr = [" / ".join("–" if (c := metric_cell([r], m, b, "SR")).mean is None else f"{c.mean:.1f}"
+                                 for b in ("ALL", "L>=5")) for m in ("ours", "ours_greedy")]  # means over eval runs
                 t.rows.append([_short(bench), r.row.label, relative_path(r.path), str(r.memory_length),
                                str(r.model_config.get("d_model", "?")), f"{res.get('episodes', '?')} × {res.get('runs', '?')}",
-                               str(res.get("greedy", "?")), str(res.get("checkpoint") or "–")])
+                               str(res.get("greedy", "?")), *sr, str(res.get("checkpoint") or "–")])
     return t
 
 

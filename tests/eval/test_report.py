@@ -61,6 +61,12 @@ def test_report_from_two_real_runs(two_runs, tmp_path):
     random_row = next(line for line in lines if line.startswith("| Random |"))
     assert cell(full, "random", "ALL", "SR") in random_row  # Random from the full model's run
     assert "Table II" in md and "Table III" in md and "Table V" in md and "Sources" in md
+    src = next(line for line in lines if "/full/test_results.json" in line)  # its Sources row
+    def mean(res: dict, m: str, b: str) -> str:  # a run's own SR, so a row's seeds read one by one
+        v = res[m]["overall"][b]["SR"]["mean"]
+        return "–" if v is None else f"{v:.1f}"
+
+    assert f"| {mean(full, 'ours', 'ALL')} / {mean(full, 'ours', 'L>=5')} |" in src
 
     with open(out["csv"]) as f:
         recs = list(csv.DictReader(f))
