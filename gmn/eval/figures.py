@@ -161,12 +161,18 @@ def plot_memory_length(runs: Sequence[Run], out_stem: str | os.PathLike, bucket:
             if np.isfinite(m).any():
                 best = int(np.nanargmax(m))
                 ax.plot(ts[best], m[best], marker="p", color="red", markersize=12, zorder=5)
+            for t, v, c in zip(ts, m, cells):  # how many training runs each point pools
+                if np.isfinite(v):
+                    ax.annotate(f"n={c.runs}", (t, v), textcoords="offset points", xytext=(6, -10), fontsize=7)
             ax.set_xlabel("memory length T")
             ax.set_ylabel(f"{metric} {bucket.replace('>=', '≥')} (%)")
             ax.grid(alpha=0.3)
             del line
     axes[0].legend(fontsize=7)
     fig.suptitle("Navigation performance vs T (paper Fig. 4; red pentagon = best)")
+    fig.text(0.5, 0.005, "error bars: std over the n training runs (seeds); at n=1, over that run's evaluation runs",
+             ha="center", va="bottom", fontsize=7)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     return save_figure(fig, out_stem)
 
 
