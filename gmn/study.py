@@ -556,9 +556,9 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
             state = ("done" if r.done() else f"done (published in {spec.publish}; taken back on the first run)"
                      if r.name in published else r.info().get("status", "pending"))
             print(f"  {r.name:<28} {state}")
+        print(progress_line(runs, 0, spec.workers) + (f"; {len(published)} more published, taken back on the first run"
+                                                      if published else ""))
         done = sum(r.done() for r in runs) + len(published)
-        print(f"gmn study: {done}/{len(runs)} runs done" + (f" ({len(published)} of them published, not yet taken back)"
-                                                          if published else ""))
         return {"out": str(spec.out), "done": done, "total": len(runs), "failed": [], "report": None}
 
     spec.out.mkdir(parents=True, exist_ok=True)

@@ -493,8 +493,8 @@ def table_sources(selected: dict) -> Table:
         for key, rs in selected[bench].items():
             for r in rs:
                 res = r.results
-                sr = [" / ".join("–" if (c := metric_cell([r], m, b, "SR")).mean is None else f"{c.mean:.1f}"
-                                 for b in ("ALL", "L>=5")) for m in ("ours", "ours_greedy")]  # means over eval runs
+                sr = [" / ".join(format_mean_std(metric_cell([r], m, b, "SR").mean, None, 1) for b in ("ALL", "L>=5"))
+                      for m in ("ours", "ours_greedy")]  # means over the file's evaluation runs
                 t.rows.append([_short(bench), r.row.label, relative_path(r.path), str(r.memory_length),
                                str(r.model_config.get("d_model", "?")), f"{res.get('episodes', '?')} × {res.get('runs', '?')}",
                                str(res.get("greedy", "?")), *sr, str(res.get("checkpoint") or "–")])
