@@ -5,7 +5,7 @@
 # from there, so a sitting's finished runs survive the machine.
 # One shared recipe for every row: the quickstart's (DAgger 300 k env steps, then PPO 102.4 k; chosen
 # on val scenes, docs/training.md). A row changes only the paper's switches (configs/ablations/*.yaml).
-# Budget: 8–70 min per run on one core (full ≈ 28, C-P ≈ 70); 30 runs on 2 workers ≈ 7.7–8.5 h over sittings (docs/studies.md).
+# Budget: 8–62 min per run on one core (full ≈ 28, C-P ≈ 62); 30 runs on 2 workers ≈ 7.4–8.3 h over sittings (docs/studies.md).
 name: ablations
 out: runs/studies/ablations
 publish: docs/results/ablations
