@@ -3,15 +3,17 @@
 #   gmn study --config configs/studies/ablations.yaml --until +2h   # one sitting; the next resumes
 # Each finished run is published to docs/results/ablations/runs/ (commit it): a new checkout resumes
 # from there, so a sitting's finished runs survive the machine.
-# One shared recipe for every row: the quickstart's (DAgger 300 k env steps, then PPO 102.4 k; chosen
-# on val scenes, docs/training.md). A row changes only the paper's switches (configs/ablations/*.yaml).
+# One shared recipe for every row: the quickstart's as of b5d0c2d (DAgger 300 k env steps, then PPO
+# 102.4 k, checkpoint by val/SR; chosen on val scenes, docs/training.md), frozen in
+# configs/studies/ablations_recipe/ so the published runs stay this study's when the quickstart moves
+# on (docs/studies.md, *The recipe is frozen*). A row changes only the paper's switches (configs/ablations/*.yaml).
 # Budget: 8–62 min per run on one core (full ≈ 28, C-P ≈ 62); 30 runs on 2 workers ≈ 7.4–8.3 h over sittings (docs/studies.md).
 name: ablations
 out: runs/studies/ablations
 publish: docs/results/ablations
 recipe:
-  - configs/quickstart.yaml
-  - configs/quickstart_finetune.yaml
+  - configs/studies/ablations_recipe/quickstart.yaml
+  - configs/studies/ablations_recipe/quickstart_finetune.yaml
 seeds: [0, 1, 2]
 rows:
   full: []                                                  # Table IV rows 4 / 10, Table II

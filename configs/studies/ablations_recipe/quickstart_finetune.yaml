@@ -1,0 +1,58 @@
+# The quickstart's second stage (`make quickstart` = `gmn quickstart`, which passes the DAgger run's
+# best checkpoint as algo.init_weights): PPO on the success reward alone, 102.4 k env steps (≈ 4 min on
+# 2 cores), same data and model. By hand:
+#   gmn fit --config configs/quickstart_finetune.yaml --model.algo.init_weights <a DAgger best-*.ckpt>
+# Measured (docs/training.md, "RL fine-tune"): without the expert's labels as an auxiliary loss the
+# premature Done falls by half; val SR 76.0 -> 86.3 from the same DAgger checkpoint.
+seed_everything: 0
+trainer:
+  max_epochs: -1                  # training stops on model.algo.total_env_steps
+  val_check_interval: 100         # updates between validations (100 × 16 envs × 16 steps ≈ 25.6 k env steps)
+  default_root_dir: runs/quickstart_finetune
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: runs/quickstart_finetune, name: csv}
+    - class_path: lightning.pytorch.loggers.WandbLogger
+      init_args: {project: gmn, name: quickstart_finetune, save_dir: runs/quickstart_finetune, offline: true}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {monitor: val/SR, mode: max, save_last: true, filename: "best-{step}"}
+model:
+  config:
+    vocabulary: ai2thor
+    d_model: 64
+    spatial_layers: 1
+    temporal_layers: 1
+    memory_length: 8
+    memory_mode: stream
+    visual_channels: 32
+    fusion_channels: 16
+    lstm_hidden: 128
+    lstm_layers: 1
+  algo:
+    algorithm: ppo
+    init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # gmn quickstart passes the DAgger run's best checkpoint
+    num_envs: 16
+    rollout_steps: 16
+    total_env_steps: 102400         # 4 validations of 192 val episodes (docs/training.md, "The PPO stage's budget")
+    lr: 0.0002
+    gamma: 0.99
+    gae_lambda: 0.95
+    value_coef: 0.5
+    entropy_coef: 0.005
+    ppo_epochs: 2
+    max_grad_norm: 10.0
+    imitation_coef: 0.0              # no expert labels: at 0.5 their Done at the 1.5 m boundary, which the box
+                                     # alone does not show, fought the reward (val 76.0 vs 86.3, docs/training.md)
+  env:
+    data_dir: data/quickstart
+    synth_scenes_per_type: 10
+    synth_room_size: [2.0, 3.0]
+    synth_images: false
+    max_steps: 30
+  evaluation:
+    val_episodes: 192               # all 48 per room type: a 48-episode val is ±7 SR, too noisy to pick a checkpoint
+    test_episodes_per_room_type: 25
+    runs: 3
+    greedy: false
+    num_envs: 8
