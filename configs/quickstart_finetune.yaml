@@ -16,7 +16,9 @@ trainer:
       init_args: {project: gmn, name: quickstart_finetune, save_dir: runs/quickstart_finetune, offline: true}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {monitor: val/SR, mode: max, save_last: true, filename: "best-{step}"}
+      # The best checkpoint for sampled and greedy play alike: the mean of the two val SRs
+      # (evaluation.val_greedy; docs/training.md, "Choosing the checkpoint").
+      init_args: {monitor: val/SR_mean, mode: max, save_last: true, filename: "best-{step}"}
 model:
   config:
     vocabulary: ai2thor
@@ -52,6 +54,7 @@ model:
     max_steps: 30
   evaluation:
     val_episodes: 192               # all 48 per room type: a 48-episode val is ±7 SR, too noisy to pick a checkpoint
+    val_greedy: true                # each validation also plays the list greedily (≈ 5 s more)
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false

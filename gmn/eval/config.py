@@ -17,6 +17,10 @@ class EvalConfig:
     """Repeated test runs -> mean ± std (paper: 3)."""
     greedy: bool = False
     """Greedy (argmax) actions; False samples from the policy as the field's evaluation code does."""
+    val_greedy: bool = False
+    """Validation also plays its episodes with greedy (argmax) actions and logs ``val/SR_greedy`` and
+    ``val/SR_mean`` (the mean of the two SRs), so a checkpoint can be chosen for both ways of acting
+    (``ModelCheckpoint(monitor="val/SR_mean")``; docs/training.md, *Choosing the checkpoint*)."""
     num_envs: int = 8
     """Env copies stepped together during evaluation."""
     episode_seed: int = 0

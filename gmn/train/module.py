@@ -281,13 +281,21 @@ class NavigationModule(L.LightningModule):
     def validation_step(self, batch: Any, batch_idx: int) -> None:
         from gmn.eval.evaluate import evaluate_split
 
-        res = evaluate_split(self.policy, self.env_kwargs("val", False), self.env_cfg.data_dir, "val",
-                             episodes_per_room_type=max(1, self.eval_cfg.val_episodes), greedy=self.eval_cfg.greedy,
-                             num_envs=self.eval_cfg.num_envs, seed=self.eval_cfg.episode_seed, device=self.device,
-                             total_episodes=self.eval_cfg.val_episodes, vocabulary=self.config.vocabulary)
-        overall = res["overall"]["ALL"]
-        self.log("val/SR", float(overall["SR"] or 0.0), prog_bar=True, sync_dist=True, batch_size=1)
+        def play(greedy: bool) -> dict:
+            res = evaluate_split(self.policy, self.env_kwargs("val", False), self.env_cfg.data_dir, "val",
+                                 episodes_per_room_type=max(1, self.eval_cfg.val_episodes), greedy=greedy,
+                                 num_envs=self.eval_cfg.num_envs, seed=self.eval_cfg.episode_seed, device=self.device,
+                                 total_episodes=self.eval_cfg.val_episodes, vocabulary=self.config.vocabulary)
+            return res["overall"]["ALL"]
+
+        overall = play(self.eval_cfg.greedy)
+        sr = float(overall["SR"] or 0.0)
+        self.log("val/SR", sr, prog_bar=True, sync_dist=True, batch_size=1)
         self.log("val/SPL", float(overall["SPL"] or 0.0), sync_dist=True, batch_size=1)
+        if self.eval_cfg.val_greedy and not self.eval_cfg.greedy:
+            sr_greedy = float(play(True)["SR"] or 0.0)
+            self.log("val/SR_greedy", sr_greedy, sync_dist=True, batch_size=1)
+            self.log("val/SR_mean", (sr + sr_greedy) / 2, sync_dist=True, batch_size=1)
         self.log("env_steps", float(self.env_steps), batch_size=1)
 
     def test_dataloader(self) -> DataLoader:

@@ -152,3 +152,23 @@ def test_optimizer_is_fused_adam_and_steps_like_the_per_tensor_loop(tiny_data, t
     start = [p.detach().clone() for p in cli.model.policy.parameters()]
     opt.step()
     assert any((p.detach() != s).any() for p, s in zip(params, start)), "the fused step moved no parameter"
+
+
+def test_validation_can_also_play_greedily(tiny_data, tmp_path):
+    # evaluation.val_greedy: the val episodes are played a second time with argmax actions; the
+    # logged greedy SR is that of evaluate_split(greedy=True) on the final weights (deterministic).
+    from gmn.eval.evaluate import evaluate_split
+
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path / "fit", "--model.algo.total_env_steps", "32",
+                                             "--trainer.val_check_interval", "2",
+                                             "--model.evaluation.val_greedy", "true")], run=False)
+    cli.trainer.fit(cli.model)
+    module, logged = cli.model, cli.trainer.callback_metrics
+    sr, sr_greedy, sr_mean = (float(logged[k]) for k in ("val/SR", "val/SR_greedy", "val/SR_mean"))
+    assert sr_mean == (sr + sr_greedy) / 2
+    ev = module.eval_cfg
+    res = evaluate_split(module.policy, module.env_kwargs("val", False), module.env_cfg.data_dir, "val",
+                         episodes_per_room_type=ev.val_episodes, greedy=True, num_envs=ev.num_envs,
+                         seed=ev.episode_seed, device="cpu", total_episodes=ev.val_episodes,
+                         vocabulary=module.config.vocabulary)
+    assert sr_greedy == float(res["overall"]["ALL"]["SR"] or 0.0)
