@@ -28,6 +28,8 @@ model:
     fusion_channels: 16
     lstm_hidden: 128
     lstm_layers: 1
+    view_change: true               # not in the paper: how much the view changed since the last step (a blocked
+                                    # MoveAhead shows 0); docs/training.md, "The greedy collapse"
   algo:
     algorithm: dagger               # imitation of the shortest-path expert on the states the mixed policy visits
     num_envs: 16

@@ -31,6 +31,8 @@ model:
     fusion_channels: 16
     lstm_hidden: 128
     lstm_layers: 1
+    view_change: true               # not in the paper: how much the view changed since the last step (a blocked
+                                    # MoveAhead shows 0); docs/training.md, "The greedy collapse"
   algo:
     algorithm: ppo
     init_weights: runs/quickstart/csv/version_0/checkpoints/last.ckpt  # gmn quickstart passes the DAgger run's best checkpoint

@@ -81,6 +81,12 @@ class ModelConfig:
     """LSTM layers."""
     num_actions: int = 6
     """MoveAhead, RotateLeft, RotateRight, LookUp, LookDown, Done."""
+    view_change: bool = False
+    """Not in the paper: feed the previous action's embedding one more input, how much the view
+    changed since the previous step (0 = the same frame, e.g. a MoveAhead into a wall), from the
+    ResNet map and the previous step's (state ``prev_view``). Without it a greedy policy that walks
+    into an obstacle sees the same input every step and repeats MoveAhead until the step limit
+    (docs/training.md, *The greedy collapse*)."""
 
     def __post_init__(self) -> None:
         def need(cond: bool, name: str, expected: str) -> None:

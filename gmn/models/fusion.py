@@ -90,7 +90,7 @@ class Fusion(nn.Module):
         super().__init__()
         self.graph = config.graph
         self.visual = nn.Conv2d(RESNET_SHAPE[0], config.visual_channels, kernel_size=1)
-        self.action = nn.Linear(config.num_actions, config.action_embedding)
+        self.action = nn.Linear(config.num_actions + int(config.view_change), config.action_embedding)
         in_channels = config.visual_channels + config.action_embedding
         if config.graph:
             self.node_map = nn.Sequential(nn.Linear(config.d_model, 128), nn.ReLU(), nn.Linear(128, RESNET_CELLS))  # H -> G
@@ -98,7 +98,8 @@ class Fusion(nn.Module):
         self.pointwise = nn.Conv2d(in_channels, config.fusion_channels, kernel_size=1)
 
     def forward(self, resnet: Tensor, prev_action: Tensor, attended: Optional[Tensor]) -> Tensor:
-        """resnet (B, 512, 7, 7); prev_action (B, A) one-hot; attended H (B, N, d) or None."""
+        """resnet (B, 512, 7, 7); prev_action (B, A) one-hot, with ``view_change`` (B, A + 1): the
+        view change appended; attended H (B, N, d) or None."""
         b = resnet.shape[0]
         parts = [F.relu(self.visual(resnet))]  # (B, 64, 7, 7)
         if self.graph:

@@ -70,6 +70,17 @@ def validate_obs(obs: dict[str, Tensor], num_nodes: int, lead: int = 1) -> None:
                 raise ValueError(f"obs[{key!r}]: contains NaN or inf")
 
 
+def view_change(resnet: Tensor, prev_view: Tensor) -> tuple[Tensor, Tensor]:
+    """resnet (B, 512, 7, 7), prev_view (B, 49) -> (this view (B, 49), change (B, 1) in [0, 1]).
+
+    The view is the map averaged over channels; the change is mean |v − v_prev| over
+    mean |v| + mean |v_prev|: 0 for the same frame (a blocked MoveAhead), 1 against an empty
+    prev_view (an episode's first step) or a disjoint one (``ModelConfig.view_change``)."""
+    view = resnet.mean(1).flatten(1)  # (B, 49)
+    norm = view.abs().mean(-1, keepdim=True) + prev_view.abs().mean(-1, keepdim=True) + 1e-6
+    return view, (view - prev_view).abs().mean(-1, keepdim=True) / norm
+
+
 class GraphMambaNavPolicy(nn.Module):
     """Graph-MambaNav encoder + LSTM actor-critic.
 
@@ -127,7 +138,11 @@ class GraphMambaNavPolicy(nn.Module):
             x_t = self.spatial(self.text_embeddings, obs["det_features"], obs["det_boxes"], obs["det_scores"], target)
             read, memory, valid, conv, ssm = self.temporal(x_t, memory, valid, conv, ssm)  # read (B, N, T, d)
             attended = self.attention(self.text_embeddings.index_select(0, target), read, valid)  # H (B, N, d)
-        z = self.fusion(obs["resnet"], state.prev_action, attended)  # (B, 3136)
+        action_in, prev_view = state.prev_action, state.prev_view
+        if self.config.view_change:
+            prev_view, change = view_change(obs["resnet"], state.prev_view)  # (B, 49), (B, 1)
+            action_in = torch.cat([action_in, change], -1)  # (B, A + 1)
+        z = self.fusion(obs["resnet"], action_in, attended)  # (B, 3136)
         h0 = state.lstm_h.transpose(0, 1)  # (layers, B, H)
         c0 = state.lstm_c.transpose(0, 1)
         if torch.jit.is_tracing():  # the export: one ONNX LSTM node (it needs contiguous h0, c0)
@@ -137,7 +152,8 @@ class GraphMambaNavPolicy(nn.Module):
         out = out.squeeze(0)
         logits = self.actor(out)  # (B, A)
         value = self.critic(out).squeeze(-1)  # (B,)
-        new_state = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, state.prev_action)
+        new_state = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, state.prev_action,
+                                prev_view)
         return logits, value, new_state
 
     # -- sequences (the update) -------------------------------------------------------------------
@@ -175,11 +191,18 @@ class GraphMambaNavPolicy(nn.Module):
             x = x.view(length, batch, *x.shape[1:])  # X_t for every step: (L, B, N, d)
             memory, valid, conv, ssm, read, read_valid = self._temporal_sequence(x, keep, memory, valid, conv, ssm)
             attended = self.attention(self.text_embeddings.index_select(0, target), read, read_valid)  # (L·B, N, d)
+        prev_view = state0.prev_view
+        if self.config.view_change:  # each step's view against the step before's (0 after a reset)
+            views = flat["resnet"].mean(1).flatten(1).view(length, batch, -1)  # (L, B, 49)
+            before = torch.cat([state0.prev_view.unsqueeze(0), views[:-1]], 0) * keep.unsqueeze(-1)
+            _, change = view_change(flat["resnet"], before.reshape(length * batch, -1))  # (L·B, 1)
+            prev = torch.cat([prev, change.view(length, batch, 1)], -1)  # (L, B, A + 1)
+            prev_view = views[-1]
         z = self.fusion(flat["resnet"], prev.reshape(length * batch, -1), attended).view(length, batch, -1)  # (L, B, 3136)
         out, h, c = self._lstm_sequence(z, keep, state0.lstm_h.transpose(0, 1), state0.lstm_c.transpose(0, 1))
         logits = self.actor(out)  # (L, B, A)
         values = self.critic(out).squeeze(-1)  # (L, B)
-        final = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, one_hot[-1])
+        final = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, one_hot[-1], prev_view)
         return logits, values, final
 
     def forward_sequence_steps(

@@ -14,10 +14,13 @@ memory_valid    (B, T) float                        1 = filled slot
 scan_conv       (B, L_t, N, d_conv - 1, d_inner)    ``stream``: per-track Mamba conv states
 scan_ssm        (B, L_t, N, d_state, d_inner)       ``stream``: per-track Mamba SSM states
 prev_action     (B, num_actions) float              one-hot of the previous action, 0 = none
+prev_view       (B, 49)                             ``view_change``: the previous frame's ResNet
+                                                    map averaged over channels, 0 = none
 ==============  ==================================  ===========================================
 
 A field a configuration does not use keeps its place in the tuple with a size-0 dimension
-(``memory`` without the graph: T = 0; ``scan_*`` outside ``stream``: L_t = 0) and is *omitted*
+(``memory`` without the graph: T = 0; ``scan_*`` outside ``stream``: L_t = 0; ``prev_view``
+without ``view_change``: 0 cells) and is *omitted*
 from ``state_spec``, which lists only the tensors that really flow; exporters and the edge
 runtime read ``state_spec`` and rebuild the full tuple with ``PolicyState.from_dict``.
 """
@@ -30,8 +33,9 @@ import torch
 from torch import Tensor
 
 from gmn.models.config import ModelConfig
+from gmn.observation import RESNET_CELLS
 
-FIELDS = ("lstm_h", "lstm_c", "memory", "memory_valid", "scan_conv", "scan_ssm", "prev_action")
+FIELDS = ("lstm_h", "lstm_c", "memory", "memory_valid", "scan_conv", "scan_ssm", "prev_action", "prev_view")
 
 
 class StateField(NamedTuple):
@@ -69,6 +73,7 @@ def field_shapes(config: ModelConfig, batch_size: int, num_nodes: Optional[int] 
         "scan_conv": (batch_size, scan_layers, num_nodes, c.d_conv - 1, d_inner),
         "scan_ssm": (batch_size, scan_layers, num_nodes, c.d_state, d_inner),
         "prev_action": (batch_size, c.num_actions),
+        "prev_view": (batch_size, RESNET_CELLS if c.view_change else 0),
     }
 
 
@@ -97,6 +102,7 @@ class PolicyState(NamedTuple):
     scan_conv: Tensor
     scan_ssm: Tensor
     prev_action: Tensor
+    prev_view: Tensor
 
     @classmethod
     def zeros(cls, config: ModelConfig, batch_size: int, num_nodes: Optional[int] = None, device=None) -> "PolicyState":

@@ -12,9 +12,12 @@ COCO_LIKE = {0: "refrigerator", 1: "sink", 2: "tv", 3: "person"}
 
 @pytest.fixture(scope="session")
 def checkpoints(tmp_path_factory):
-    """memory_mode -> tiny checkpoint path."""
+    """memory_mode (and ``stream_view_change``: the stream with the view-change input) -> tiny checkpoint path."""
     root = tmp_path_factory.mktemp("ckpt")
-    return {m: save_checkpoint(root / f"{m}.ckpt", tiny_config(m), seed=1) for m in ("window", "write_back", "stream")}
+    ckpts = {m: save_checkpoint(root / f"{m}.ckpt", tiny_config(m), seed=1) for m in ("window", "write_back", "stream")}
+    ckpts["stream_view_change"] = save_checkpoint(root / "stream_view_change.ckpt",
+                                                  tiny_config("stream", view_change=True), seed=2)
+    return ckpts
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from gmn.models.policy import OBS_KEYS
 from gmn.models.checkpoint import load_policy_from_checkpoint
 
 
-@pytest.mark.parametrize("mode", ["window", "write_back", "stream"])
+@pytest.mark.parametrize("mode", ["window", "write_back", "stream", "stream_view_change"])
 def test_policy_parity_over_an_episode_with_resets(tmp_path, checkpoints, mode):
     sidecar = export(str(checkpoints[mode]), str(tmp_path), resnet=False)
     v = sidecar["verification"]["policy"]
@@ -221,3 +221,25 @@ def test_no_graph_baseline_exports_and_runs_in_the_edge_runtime(tmp_path):
     obs = synthetic_observations(22, 1, 1)[0]  # the runtime still hands every observation key
     logits, _, state = runner.step(obs, runner.initial_state(1))
     assert logits.shape == (1, 6) and set(state) == {"lstm_h", "lstm_c", "prev_action"}
+
+
+def test_view_change_state_flows_through_the_export_and_the_edge_runtime(tmp_path, checkpoints):
+    """``prev_view`` is one more state_in / state_out pair the runtime feeds back like the LSTM's;
+    a repeated frame then gives the torch policy's logits in the runtime too."""
+    from gmn_edge.model import EdgeModel
+
+    sidecar = export(str(checkpoints["stream_view_change"]), str(tmp_path), resnet=False)
+    entry = {s["name"]: s for s in sidecar["state"]}["prev_view"]
+    assert entry["shape"][1:] == [49] and entry["update"] == "output"
+    policy, _ = load_policy_from_checkpoint(checkpoints["stream_view_change"])
+    runner = EdgeModel(str(tmp_path), perception=False).policy
+    obs = synthetic_observations(policy.num_nodes, 1, 1, seed=3)[0]
+    state, rstate = policy.initial_state(1), runner.initial_state(1)
+    for _ in range(3):  # the same frame three times: a MoveAhead into a wall
+        with torch.no_grad():
+            logits, _, state = policy.step({k: torch.from_numpy(obs[k]) for k in OBS_KEYS}, state)
+        rlogits, _, rstate = runner.step(obs, rstate)
+        np.testing.assert_allclose(rlogits, logits.numpy(), atol=1e-4)
+        np.testing.assert_allclose(rstate["prev_view"], state.prev_view.numpy(), atol=1e-5)
+        state = state.with_action(torch.tensor([0]))
+        rstate["prev_action"] = np.eye(6, dtype=np.float32)[[0]]

@@ -24,6 +24,7 @@ VARIANTS = {
     "top_k_degree": dict(ordering="degree", top_k=2),
     "random_order": dict(ordering="random"),
     "random_fixed_edges": dict(edge_prior="random_fixed"),
+    "view_change": dict(memory_mode="stream", view_change=True),
 }
 
 
@@ -146,7 +147,7 @@ def test_eager_step_equals_the_traced_step_with_nn_lstm(embeddings, monkeypatch)
         torch.testing.assert_close(x, y, atol=1e-5, rtol=1e-4)
 
 
-@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline"])
+@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline", "view_change"])
 def test_forward_sequence_gradients_equal_the_step_loop(embeddings, variant):
     """The update's fast paths (encoder over L·B, observed-pairs GINE, the LSTM cell written out,
     the stream scan) give the step loop's gradients, resets and a 2-layer LSTM included."""
@@ -215,8 +216,9 @@ def test_step_is_pure_and_keeps_prev_action(embeddings):
     assert torch.equal(state.prev_action, torch.eye(6)[[2, 5]])
 
 
-@pytest.mark.parametrize("variant,omitted", [("window", {"scan_conv", "scan_ssm"}), ("stream", set()),
-                                             ("baseline", {"memory", "memory_valid", "scan_conv", "scan_ssm"})])
+@pytest.mark.parametrize("variant,omitted", [("window", {"scan_conv", "scan_ssm", "prev_view"}), ("stream", {"prev_view"}),
+                                             ("baseline", {"memory", "memory_valid", "scan_conv", "scan_ssm", "prev_view"}),
+                                             ("view_change", set())])
 def test_state_spec(embeddings, variant, omitted):
     policy = make_policy(embeddings, **VARIANTS[variant])
     c = policy.config
@@ -286,3 +288,24 @@ def test_bad_input_raises_value_error_naming_it(embeddings):
         GraphMambaNavPolicy(ModelConfig(**SMALL), e[0], a)
     with pytest.raises(ValueError, match="memory_mode"):
         ModelConfig(memory_mode="stream", temporal_order="reversed")
+
+
+def test_view_change_sees_a_blocked_move(embeddings):
+    """view_change: 1 at an episode's first step, 0 when the frame repeats (a MoveAhead into a
+    wall), > 0 for another frame; the step writes the frame's view into prev_view."""
+    from gmn.models.policy import view_change
+
+    policy = make_policy(embeddings, memory_mode="stream", view_change=True)
+    a, b = make_obs((1,), seed=1), make_obs((1,), seed=2)
+    state = policy.initial_state(1)
+    with torch.no_grad():
+        _, _, s1 = policy.step(a, state)
+        first = view_change(a["resnet"], state.prev_view)[1]
+        same = view_change(a["resnet"], s1.prev_view)[1]
+        other = view_change(b["resnet"], s1.prev_view)[1]
+        # the same frame and state but for prev_view: the change alone moves the logits
+        fresh_logits, _, _ = policy.step(a, state)
+        repeat_logits, _, _ = policy.step(a, state._replace(prev_view=s1.prev_view))
+    torch.testing.assert_close(s1.prev_view, a["resnet"].mean(1).flatten(1))
+    assert float(first) == pytest.approx(1.0, abs=1e-5) and float(same) == 0.0 and 0.0 < float(other) <= 1.0
+    assert not torch.allclose(fresh_logits, repeat_logits)
