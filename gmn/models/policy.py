@@ -77,8 +77,13 @@ def view_change(resnet: Tensor, prev_view: Tensor) -> tuple[Tensor, Tensor]:
     mean |v| + mean |v_prev|: 0 for the same frame (a blocked MoveAhead), 1 against an empty
     prev_view (an episode's first step) or a disjoint one (``ModelConfig.view_change``)."""
     view = resnet.mean(1).flatten(1)  # (B, 49)
+    return view, relative_change(view, prev_view)
+
+
+def relative_change(view: Tensor, prev_view: Tensor) -> Tensor:
+    """view, prev_view (..., 49) -> mean |v − v_prev| / (mean |v| + mean |v_prev|), shape (..., 1)."""
     norm = view.abs().mean(-1, keepdim=True) + prev_view.abs().mean(-1, keepdim=True) + 1e-6
-    return view, (view - prev_view).abs().mean(-1, keepdim=True) / norm
+    return (view - prev_view).abs().mean(-1, keepdim=True) / norm
 
 
 class GraphMambaNavPolicy(nn.Module):
@@ -195,8 +200,7 @@ class GraphMambaNavPolicy(nn.Module):
         if self.config.view_change:  # each step's view against the step before's (0 after a reset)
             views = flat["resnet"].mean(1).flatten(1).view(length, batch, -1)  # (L, B, 49)
             before = torch.cat([state0.prev_view.unsqueeze(0), views[:-1]], 0) * keep.unsqueeze(-1)
-            _, change = view_change(flat["resnet"], before.reshape(length * batch, -1))  # (L·B, 1)
-            prev = torch.cat([prev, change.view(length, batch, 1)], -1)  # (L, B, A + 1)
+            prev = torch.cat([prev, relative_change(views, before)], -1)  # (L, B, A + 1)
             prev_view = views[-1]
         z = self.fusion(flat["resnet"], prev.reshape(length * batch, -1), attended).view(length, batch, -1)  # (L, B, 3136)
         out, h, c = self._lstm_sequence(z, keep, state0.lstm_h.transpose(0, 1), state0.lstm_c.transpose(0, 1))
