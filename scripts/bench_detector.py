@@ -26,7 +26,9 @@ script says so when it happens. The latency figures do not depend on the weights
 "robot loop" is ``gmn_edge.model.EdgeModel.perceive`` (ResNet-18 224² + detector) +
 ``PolicyRunner.step`` (paper-size ``stream`` policy, float32: ~6 ms of the loop) on a 300×300
 frame, for the float32 480² baseline and the fastest configuration whose decisions agree on at
-least ``--min-agreement``. The machine's load average is printed before and after.
+least ``--min-agreement``, each with onnxruntime's threads spinning between calls (its default,
+what gmn-edge did before) and not (``gmn_edge.model.make_session``'s default), rounds interleaved.
+The machine's load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from bench_latency import save_checkpoint, save_detr_r50, timed  # noqa: E402
+from bench_latency import save_checkpoint, save_detr_r50, timed, timed_interleaved  # noqa: E402
 
 
 def render_frames(work: Path, count: int) -> np.ndarray:
@@ -130,16 +132,20 @@ def main() -> None:
         out = work / f"export_{size}_{kind}"
         export(str(ckpt), str(out), detector=str(detr_dir), detector_size=(size, size), verify=False,
                quantize_detector="int8" if kind == "int8" else None)
-        edge = EdgeModel(out, threads=t)
-        state = edge.policy.initial_state(1)
-        target = np.array([edge.target_index("Fridge")])
+        steps = {}
+        for spinning in (True, False):  # before (onnxruntime's default) and now (gmn-edge's default)
+            edge = EdgeModel(out, threads=t, spinning=spinning)
+            state = edge.policy.initial_state(1)
+            target = np.array([edge.target_index("Fridge")])
 
-        def robot_step():
-            o = edge.perceive(frame)
-            o["target"] = target
-            edge.policy.step(o, state)
+            def robot_step(edge=edge, state=state, target=target):
+                o = edge.perceive(frame)
+                o["target"] = target
+                edge.policy.step(o, state)
 
-        loop[size, kind] = timed(robot_step, 1, args.repeats, args.rounds)
+            steps[spinning] = robot_step
+        for spinning, ms in timed_interleaved(steps, 1, args.repeats, args.rounds).items():
+            loop[size, kind, spinning] = ms
     load_after = os.getloadavg()
 
     fmt = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
@@ -161,9 +167,11 @@ def main() -> None:
         print(f"\n# The reference detects nothing (no category reaches the 0.3 threshold on any frame): the decision "
               "agreement above is vacuous. A random DETR's 100 decoder queries give near-identical outputs, so all "
               "pick one class; only a trained checkpoint shows what int8 / a smaller size does to detections.")
-    print(f"\n| robot loop ({t} threads; perceive + policy step, paper-size stream) | ms | Hz |\n|---|---|---|")
-    for (size, kind), ms in loop.items():
-        print(f"| DETR-R50 {size}² {kind}, ResNet-18, float32 policy | {ms[0]:.0f} [{ms[1]:.0f}–{ms[2]:.0f}] | "
+    print(f"\n| robot loop ({t} threads; perceive + policy step, paper-size stream) | onnxruntime threads | ms | Hz |"
+          "\n|---|---|---|---|")
+    for (size, kind, spinning), ms in loop.items():
+        spin = "spinning (before)" if spinning else "no spinning (gmn-edge default)"
+        print(f"| DETR-R50 {size}² {kind}, ResNet-18, float32 policy | {spin} | {ms[0]:.0f} [{ms[1]:.0f}–{ms[2]:.0f}] | "
               f"{1e3 / ms[0]:.1f} |")
 
 

@@ -10,7 +10,8 @@ L_s = L_t = 2, the 22-category ai2thor vocabulary) with random weights, exported
 ``gmn.models.info.steady_state``). Perception is ResNet-18 at 224² plus a randomly initialised
 DETR-ResNet-50 (6 + 6 layers, 100 queries, 91 COCO classes — the architecture of facebook/detr-
 resnet-50, no download) at ``--detector-size``. "perception + policy" is the runtime's own path,
-``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame. "--quantize"
+``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame, beside the
+same with onnxruntime's threads spinning between calls (what gmn-edge did before). "--quantize"
 rows time the same checkpoint exported with ``gmn export --quantize lstm`` / ``all`` (int8 weights).
 
 Timing: ``--rounds`` rounds of ``--repeats`` calls after a warm-up; each round's median, then the
@@ -169,13 +170,19 @@ def main() -> None:
                     ms = timed(lambda: edge.detector.run(None, {"image": dimg}), 1, pr, args.rounds)
                     rows.append((f"DETR-R50 {args.detector_size}²", "-", "onnxruntime", threads, *ms))
 
-                def end_to_end():
-                    o = edge.perceive(frame)
-                    o["target"] = np_obs["target"]
-                    edge.policy.step(o, np_state)
+                def end_to_end(edge):
+                    def run():
+                        o = edge.perceive(frame)
+                        o["target"] = np_obs["target"]
+                        edge.policy.step(o, np_state)
+                    return run
 
-                ms = timed(end_to_end, 1, pr, args.rounds)
-                rows.append(("perception + policy", mode, "onnxruntime (gmn-edge)", threads, *ms))
+                # gmn-edge's sessions do not spin between calls; before, they did (onnxruntime's default).
+                spinning = EdgeModel(out, threads=threads, require_detector=detr_dir is not None, spinning=True)
+                loops = {"onnxruntime (gmn-edge)": end_to_end(edge),
+                         "onnxruntime, spinning threads (before)": end_to_end(spinning)}
+                for backend, ms in timed_interleaved(loops, 1, pr, args.rounds).items():
+                    rows.append(("perception + policy", mode, backend, threads, *ms))
                 if not args.no_torch_perception:
                     resnet = ResNetFeatures()
                     with torch.no_grad():

@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--watchdog-s", type=float, default=None,
                      help="hard watchdog: no progress for this long -> stop + exit 7 (default: budget + frame timeout + 5 s)")
     run.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads per model")
+    run.add_argument("--spin", action="store_true",
+                     help="let onnxruntime's threads busy-wait between calls (off by default: with --threads > 1 "
+                          "the spinning threads of one model slow the next one of the step)")
     run.add_argument("--motion", default=None, help="JSON file overriding the motion primitives (see docs)")
     run.add_argument("--no-detector", action="store_true", help="allow a model folder without detector.onnx")
     run.add_argument("--quiet", action="store_true", help="no per-step log on stderr")
@@ -114,7 +117,8 @@ def cmd_run(args) -> int:
                 if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
                     raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
                 motion = MotionState(MotionConfig.from_file(args.motion))
-                model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err)
+                model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err,
+                                  spinning=args.spin)
                 target = model.target_index(args.target)
                 frames = open_camera(args.camera)
                 sink = open_sink(args.actuator)

@@ -73,14 +73,21 @@ def read_sidecar(model_dir: str | Path) -> dict:
     return sidecar
 
 
-def make_session(path: str | Path, threads: int = 1):
-    """A CPU onnxruntime session on ``threads`` intra-op threads (the exporter's verification uses it too)."""
+def make_session(path: str | Path, threads: int = 1, spinning: bool = False):
+    """A CPU onnxruntime session on ``threads`` intra-op threads (the exporter's verification uses it too).
+
+    ``spinning=False`` (the default) turns off onnxruntime's busy-waiting between calls: a robot step
+    runs the detector, ResNet and policy sessions one after another, and each session's spinning
+    threads took the cores from the next (docs/edge_runtime.md, *Latency*: the DETR loop 226–234 →
+    158–175 ms). Spinning only matters with ``threads`` > 1.
+    """
     import onnxruntime as ort
 
     options = ort.SessionOptions()
     options.intra_op_num_threads = int(threads)  # onnxruntime ignores OMP_NUM_THREADS
     options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
@@ -100,7 +107,8 @@ def _check_io(name: str, kind: str, declared: list[dict], actual) -> None:
             raise ModelMismatch(f"{name}: {kind} {n!r} has shape {shape} in the ONNX file, {d['shape']} in the sidecar")
 
 
-def load_checked_session(model_dir: Path, name: str, entry: dict, threads: int, check_digest: bool = True):
+def load_checked_session(model_dir: Path, name: str, entry: dict, threads: int, check_digest: bool = True,
+                         spinning: bool = False):
     """An onnxruntime session for one sidecar model entry, after checking the file against it."""
     path = model_dir / entry["file"]
     if not path.is_file():
@@ -112,7 +120,7 @@ def load_checked_session(model_dir: Path, name: str, entry: dict, threads: int, 
         raise ModelMismatch(f"{name}: {path} is not the file the sidecar was written for (SHA-256 differs); "
                             "re-run `gmn export` or copy the whole folder again")
     try:
-        session = make_session(path, threads)
+        session = make_session(path, threads, spinning)
     except Exception as e:  # a corrupt file: onnxruntime's own error is the useful part
         raise ModelMismatch(f"{name}: onnxruntime cannot load {path}: {e}") from None
     _check_io(name, "input", entry["inputs"], session.get_inputs())
@@ -180,13 +188,15 @@ class EdgeModel:
     Args:
         model_dir: the ``gmn export --out`` folder.
         threads: onnxruntime intra-op threads per session.
+        spinning: let onnxruntime's threads busy-wait between calls (off: the sessions of a step
+            run one after another and spinning ones slow the next; see ``make_session``).
         perception: also load resnet / detector (False for sim-in-the-loop, which feeds features).
         require_detector: refuse a folder without detector.onnx (False: zero detections).
     """
 
     def __init__(self, model_dir: str | Path, threads: int = 1, perception: bool = True,
                  require_detector: bool = True, check_digest: bool = True,
-                 log: Optional[Callable[[str], None]] = None) -> None:
+                 log: Optional[Callable[[str], None]] = None, spinning: bool = False) -> None:
         self.model_dir = Path(model_dir)
         self.log = log if log is not None else (lambda msg: print(f"gmn-edge: {msg}", file=sys.stderr, flush=True))
         self._warned_aspect = False
@@ -196,7 +206,8 @@ class EdgeModel:
         self.actions = list(sc["actions"])
         self.done_action = int(sc["done_action"])
         models = sc["models"]
-        self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest), sc)
+        self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest,
+                                                         spinning), sc)
         self.resnet = self.detector = None
         self._check_features(sc.get("features"))
         self._check_int8(models)
@@ -206,9 +217,10 @@ class EdgeModel:
         if perception:
             if "resnet" not in models:
                 raise ModelMismatch(f"{self.model_dir}: no resnet model in the sidecar; export with resnet=True")
-            self.resnet = load_checked_session(self.model_dir, "resnet", models["resnet"], threads, check_digest)
+            self.resnet = load_checked_session(self.model_dir, "resnet", models["resnet"], threads, check_digest, spinning)
             if "detector" in models:
-                self.detector = load_checked_session(self.model_dir, "detector", models["detector"], threads, check_digest)
+                self.detector = load_checked_session(self.model_dir, "detector", models["detector"], threads, check_digest,
+                                                     spinning)
                 det_n = models["detector"]["outputs"][0]["shape"][1]
                 if det_n != self.policy.num_nodes:
                     raise ModelMismatch(f"detector: {det_n} categories, the policy {self.policy.num_nodes}")
