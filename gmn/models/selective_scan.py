@@ -222,10 +222,12 @@ def _run(fn, batch: int, args_of) -> None:
     if n == 1:
         fn(0, batch, *args_of(0))
         return
-    if _pool is None or _pool._max_workers < n:
-        _pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="gmn-scan")
+    if _pool is None or _pool._max_workers < n - 1:
+        _pool = ThreadPoolExecutor(max_workers=n - 1, thread_name_prefix="gmn-scan")
     bounds = [batch * i // n for i in range(n + 1)]
-    futures = [_pool.submit(fn, bounds[i], bounds[i + 1], *args_of(i)) for i in range(n)]
+    # The calling thread takes the first part itself: one thread hand-off fewer per call.
+    futures = [_pool.submit(fn, bounds[i], bounds[i + 1], *args_of(i)) for i in range(1, n)]
+    fn(bounds[0], bounds[1], *args_of(0))
     for f in futures:
         f.result()
 
