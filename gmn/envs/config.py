@@ -43,6 +43,9 @@ class EnvConfig:
     """'sync': envs in this process (cheap offline data); 'async': one worker process per env."""
     shaping_coef: float = 0.0
     """L-sTDE shaping reward: + coef × decrease of the shortest-path distance (0: off, paper recipe)."""
+    collision_penalty: float = 0.0
+    """Training reward − penalty for a move that changes nothing (a MoveAhead into a wall); 0: off
+    (paper recipe). Evaluation always uses the protocol's rewards."""
     curriculum_start: Optional[int] = None
     """Warm-up curriculum (VTNet): start states at most this many steps from a target; None: off."""
     curriculum_growth_steps: int = 20_000
@@ -59,6 +62,8 @@ class EnvConfig:
             raise ValueError(f"env.expert_labels={self.expert_labels!r}: expected 'shortest' or 'approach'")
         if self.vectorization not in ("sync", "async"):
             raise ValueError(f"env.vectorization={self.vectorization!r}: expected 'sync' or 'async'")
+        if not (isinstance(self.collision_penalty, (int, float)) and self.collision_penalty >= 0):
+            raise ValueError(f"env.collision_penalty={self.collision_penalty!r}: expected a number >= 0")
         if self.curriculum_start is not None and self.curriculum_start < 1:
             raise ValueError(f"env.curriculum_start={self.curriculum_start!r}: expected None or an integer >= 1")
 
@@ -81,7 +86,9 @@ def eval_env_kwargs(env: EnvConfig, split: str, vocabulary: str) -> dict[str, An
 
 
 def train_env_kwargs(env: EnvConfig, vocabulary: str, split: str = "train") -> dict[str, Any]:
-    """gmn/ObjectNav-v0 keyword arguments of the training envs: training step limit, expert labels, shaping."""
+    """gmn/ObjectNav-v0 keyword arguments of the training envs: training step limit, expert labels, shaping,
+    collision penalty."""
     kw = _scene_kwargs(env, split, vocabulary)
-    kw.update(max_steps=env.max_steps, expert_labels=env.expert_labels, shaping_coef=env.shaping_coef)
+    kw.update(max_steps=env.max_steps, expert_labels=env.expert_labels, shaping_coef=env.shaping_coef,
+              collision_penalty=env.collision_penalty)
     return kw

@@ -49,6 +49,8 @@ class ObjectNavEnv(gym.Env):
             ``reset()`` then walks it in order (``reset(seed=...)`` rewinds it to the start).
         step_penalty, success_reward, move_ahead_reward: the protocol's rewards (docs/task.md, *Rewards*).
         shaping_coef: L-sTDE shaping, ``+coef × (d_before − d_after)`` in path nodes; 0 = off.
+        collision_penalty: ``−penalty`` more for a move that leaves the state unchanged (a MoveAhead
+            into a wall or furniture, a Look past its limit); 0 = off (the protocol's rewards).
         start_max_distance: curriculum cap, in actions to the nearest state where the target is
             visible (so L <= cap + 1 nodes); None = anywhere. Settable
             between episodes (``envs.set_attr("start_max_distance", k)``).
@@ -79,6 +81,7 @@ class ObjectNavEnv(gym.Env):
         success_reward: float = 5.0,
         move_ahead_reward: float = 0.01,
         shaping_coef: float = 0.0,
+        collision_penalty: float = 0.0,
         start_max_distance: int | None = None,
         render_mode: str | None = None,
         max_open_scenes: int = 4,
@@ -117,6 +120,9 @@ class ObjectNavEnv(gym.Env):
         self.success_reward = float(success_reward)
         self.move_ahead_reward = float(move_ahead_reward)
         self.shaping_coef = float(shaping_coef)
+        if not float(collision_penalty) >= 0.0:
+            raise ValueError(f"collision_penalty must be a number >= 0, got {collision_penalty!r}")
+        self.collision_penalty = float(collision_penalty)
         self.start_max_distance = start_max_distance
         self.render_mode = render_mode
         self.max_open_scenes = max(1, int(max_open_scenes))
@@ -258,6 +264,8 @@ class ObjectNavEnv(gym.Env):
             # would otherwise be free, and agents learn to do it).
             if a == MOVE_AHEAD and self._last_action_success:
                 reward += self.move_ahead_reward
+            if not self._last_action_success:
+                reward -= self.collision_penalty
             if self.shaping_coef:
                 reward += self.shaping_coef * float(self._distance[before] - self._distance[self._state])
         truncated = not terminated and self._steps >= self._limit

@@ -157,6 +157,32 @@ def test_shaping_reward(thor_root):
     assert r == pytest.approx(-0.01 - 0.5)
 
 
+def test_collision_penalty_costs_only_moves_that_change_nothing(thor_root):
+    env = make(thor_root, split="train", collision_penalty=0.2)
+    start_at(env)
+    _, r, *_ = env.step(MOVE)  # 0.50|0.50 -> 0.50|0.75: moved, no penalty
+    assert r == pytest.approx(-0.01 + 0.01)
+    _, r, *_ = env.step(RIGHT)  # a turn changes the state
+    assert r == pytest.approx(-0.01)
+    env.step(LEFT)
+    _, r, _, _, info = env.step(MOVE)  # end of the grid: blocked
+    assert r == pytest.approx(-0.01 - 0.2) and not info["last_action_success"]
+    _, r, term, _, info = env.step(DONE)  # Done is never a collision
+    assert r == 5.0 and term and info["success"]
+    with pytest.raises(ValueError, match="collision_penalty"):
+        make(thor_root, split="train", collision_penalty=-0.1)
+
+
+def test_collision_penalty_reaches_the_training_envs_only():
+    from gmn.envs.config import EnvConfig, eval_env_kwargs, train_env_kwargs
+
+    cfg = EnvConfig(collision_penalty=0.1)
+    assert train_env_kwargs(cfg, "ai2thor")["collision_penalty"] == 0.1
+    assert "collision_penalty" not in eval_env_kwargs(cfg, "val", "ai2thor")
+    with pytest.raises(ValueError, match="env.collision_penalty"):
+        EnvConfig(collision_penalty=-1.0)
+
+
 def test_fixed_episode_list_in_order(thor_root):
     eps = [
         {"id": "a", "scene": "FloorPlan22", "target": "Fridge", "start": "0.00|0.00|0|0"},
