@@ -54,6 +54,9 @@ model:
     synth_room_size: [2.0, 3.0]
     synth_images: false
     max_steps: 30
+    collision_penalty: 0.03         # not in the paper: −0.03 for a move that changes nothing (a MoveAhead into a
+                                    # wall); three seeds on val: greedy +3.3, sampled +1.4 (docs/training.md,
+                                    # "A penalty for a move that changes nothing")
   evaluation:
     val_episodes: 192               # all 48 per room type: a 48-episode val is ±7 SR, too noisy to pick a checkpoint
     val_greedy: true                # each validation also plays the list greedily (≈ 5 s more)
