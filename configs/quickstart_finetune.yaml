@@ -1,6 +1,6 @@
 # The quickstart's second stage (`make quickstart` = `gmn quickstart`, which passes the DAgger run's
-# best checkpoint as algo.init_weights): PPO on the success reward alone, 102.4 k env steps (≈ 4 min on
-# 2 cores), same data and model. By hand:
+# best checkpoint as algo.init_weights): PPO on the success reward and a cost for blocked moves (below),
+# 102.4 k env steps (≈ 5 min on 2 cores), same data and model. By hand:
 #   gmn fit --config configs/quickstart_finetune.yaml --model.algo.init_weights <a DAgger best-*.ckpt>
 # Measured (docs/training.md, "RL fine-tune"): without the expert's labels as an auxiliary loss the
 # premature Done falls by half; val SR 76.0 -> 86.3 from the same DAgger checkpoint.
