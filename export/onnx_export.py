@@ -19,6 +19,11 @@ against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` 
 ``MatMul`` / ``Gemm`` (the transformer and the heads); the ResNet-50 convolutions stay float32:
 onnxruntime's dynamic ``ConvInteger`` was measured 4× *slower* than the float ``Conv`` (docs/export.md).
 Its check is detection agreement with the float32 PyTorch detector (``DETECTOR_INT8_MIN_*``).
+
+``quantize_resnet="int8"`` (opt-in) turns resnet18.onnx into a *static* int8 model (``quantize_static``,
+QDQ, calibrated on camera frames: ``gmn.export.calibration``) — its convolutions then run as onnxruntime's
+u8s8 integer kernels, which the dynamic form cannot give; the benchmark's ROI head stays float32. Its
+check is feature cosine with the float32 PyTorch model on held-out frames (``RESNET_INT8_MIN_COSINE``).
 """
 
 from __future__ import annotations
@@ -57,6 +62,13 @@ DETECTOR_INT8_MIN_AGREEMENT, DETECTOR_INT8_MIN_COSINE = 0.9, 0.9
 """An int8 detector must agree with the float32 PyTorch detector on at least this fraction of the
 (image, category) detected / not-detected decisions, with mean feature cosine at least this (over
 categories both detect), on the verification images."""
+QUANTIZE_RESNET = ("int8",)
+"""What ``quantize_resnet`` accepts: ``"int8"`` — static (calibrated) QDQ int8 of the ResNet-18 trunk."""
+RESNET_CALIBRATION_FRAMES = 32
+"""Frames that calibrate an int8 ResNet-18; as many again, held out, verify it."""
+RESNET_INT8_MIN_COSINE = 0.95
+"""An int8 ResNet-18 must keep the mean cosine of its feature map (and of the ROI model's det_features)
+to the float32 PyTorch model's at least this on the held-out frames (measured: docs/export.md)."""
 QUANTIZED_ATOL, QUANTIZED_RTOL = 1e-2, 0.15
 """Tolerance of an int8 export against the float32 PyTorch policy: |Δ| ≤ atol + rtol · max |PyTorch|,
 per step, for logits and values; a broken graph is far outside it (measured: see docs/export.md)."""
@@ -243,7 +255,8 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
            resnet_weights: Optional[str] = None, resnet_seed: Optional[int] = None, verify: bool = True,
            verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None,
            allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8"]] = None,
-           int8_reduce_range: bool = True) -> dict:
+           int8_reduce_range: bool = True, quantize_resnet: Optional[Literal["int8"]] = None,
+           calibration_images: Optional[str] = None) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
 
     Args:
@@ -272,7 +285,12 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         quantize_detector: None (float32 detector.onnx) or 'int8' (int8 weights of its matrix
             products; the backbone convolutions stay float32); checked by detection agreement with the
             float32 PyTorch detector (``DETECTOR_INT8_MIN_AGREEMENT`` / ``_COSINE``), recorded in the sidecar.
-        int8_reduce_range: with ``quantize`` / ``quantize_detector``: 7-bit int8 weights (onnxruntime's
+        quantize_resnet: None (float32 resnet18.onnx) or 'int8' (static QDQ int8 of the ResNet-18 trunk,
+            calibrated on ``calibration_images``; the ROI head stays float32); checked by feature cosine with
+            the float32 PyTorch model on held-out frames (``RESNET_INT8_MIN_COSINE``), recorded in the sidecar.
+        calibration_images: with ``quantize_resnet``: a folder of the robot's camera frames (.png / .jpg);
+            None: frames rendered by the built-in benchmark (right for a benchmark-trained policy).
+        int8_reduce_range: with ``quantize`` / ``quantize_detector`` / ``quantize_resnet``: 7-bit int8 weights (onnxruntime's
             ``reduce_range``), accurate on every CPU; False: the full 8-bit range, for robots whose CPU has
             VNNI (or is ARM) — on x86 without VNNI its int8 products saturate and ``gmn-edge`` warns.
     Returns:
@@ -283,6 +301,15 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         raise ValueError(f"quantize_detector={quantize_detector!r}: expected None or one of {list(QUANTIZE_DETECTOR)}")
     if quantize_detector is not None and detector is None:
         raise ValueError(f"quantize_detector={quantize_detector!r} needs a detector (--detector PATH)")
+    if quantize_resnet is not None and quantize_resnet not in QUANTIZE_RESNET:
+        raise ValueError(f"quantize_resnet={quantize_resnet!r}: expected None or one of {list(QUANTIZE_RESNET)}")
+    if quantize_resnet is not None and not resnet:
+        raise ValueError(f"quantize_resnet={quantize_resnet!r} needs the ResNet-18 export (resnet true)")
+    if calibration_images is not None and quantize_resnet is None:
+        raise ValueError(f"calibration_images={calibration_images!r} is only used with quantize_resnet='int8'")
+    if calibration_images is not None and not Path(calibration_images).is_dir():
+        raise ValueError(f"calibration_images={calibration_images!r}: not a folder (expected a folder of .png / .jpg "
+                         "camera frames)")
     final_dir = Path(os.path.realpath(out))  # a symlinked folder: its target is replaced
     check_out_folder(final_dir)
     final_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -292,7 +319,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
     try:
         sidecar = _export_into(ckpt, out_dir, detector, label_map, detector_size, score_threshold, resnet,
                                resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
-                               quantize_detector, int8_reduce_range)
+                               quantize_detector, int8_reduce_range, quantize_resnet, calibration_images)
         swap_into_place(out_dir, final_dir)
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
@@ -370,7 +397,7 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
                  resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
-                 quantize_detector, int8_reduce_range) -> dict:
+                 quantize_detector, int8_reduce_range, quantize_resnet=None, calibration_images=None) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 
@@ -385,7 +412,8 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
                                                                         int8_reduce_range)
     if resnet:
         written["resnet"] = _export_resnet_step(out_dir, resnet_weights, seed, verify,
-                                                policy.num_nodes if roi else None)
+                                                policy.num_nodes if roi else None, quantize_resnet,
+                                                calibration_images, int8_reduce_range, policy.config.vocabulary)
     if detector is not None:
         written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
                                                     score_threshold, verify, quantize_detector, int8_reduce_range)
@@ -483,15 +511,82 @@ def _export_policy_step(policy: nn.Module, out_dir: Path, quantize: Optional[str
     return _Written(entry, None, v), state_entries, observation
 
 
+def _roi_head_nodes(model) -> list[str]:
+    """Names of the nodes downstream of ``det_boxes`` / ``det_scores`` or of a ``RoiAlign``: the
+    benchmark's ROI head, which stays float32 in an int8 ResNet (cheap, and its inputs are the
+    detector's boxes, not image statistics)."""
+    tainted = {"det_boxes", "det_scores"}
+    names = []
+    for node in model.graph.node:  # ONNX nodes are in topological order
+        if node.op_type == "RoiAlign" or tainted & set(node.input):
+            tainted.update(node.output)
+            names.append(node.name)
+    return names
+
+
+def quantize_resnet_model(path: Path, frames: list[dict], reduce_range: bool = True, source: str = "") -> dict:
+    """Rewrite ``path`` (resnet18.onnx) as a static int8 model, atomically; returns the sidecar record.
+
+    onnxruntime's ``quantize_static`` in QDQ format, calibrated (min-max) on ``frames`` (the model's
+    inputs): uint8 activations and int8 per-channel weights — onnxruntime's fast u8s8 convolution
+    on x86 (signed activations were no faster than float32 here: docs/export.md, "int8 ResNet-18")."""
+    import onnx
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Frames(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.items = iter(frames)
+
+        def get_next(self):
+            return next(self.items, None)
+
+    work = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.int8."))
+    try:
+        pre, out = work / "pre.onnx", work / "int8.onnx"
+        # ONNX shape inference + graph folding, as onnxruntime advises (its symbolic pass fails on RoiAlign)
+        quant_pre_process(str(path), str(pre), skip_symbolic_shape=True)
+        excluded = _roi_head_nodes(onnx.load(str(pre)))
+        quantize_static(str(pre), str(out), Frames(), quant_format=QuantFormat.QDQ, per_channel=True,
+                        reduce_range=reduce_range, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        nodes_to_exclude=excluded)
+        publish(str(out), path)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return {"mode": "int8", "tool": "onnxruntime.quantization.quantize_static", "format": "QDQ",
+            "weights": _weights_record(reduce_range), "reduce_range": bool(reduce_range),
+            "activations": "uint8, static (min-max calibrated)", "calibration": {"frames": len(frames), "source": source},
+            "kept_float32": "the ROI head (RoiAlign and its projection)" if excluded else None}
+
+
 def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_seed: int, verify: bool,
-                        roi_nodes: Optional[int] = None) -> _Written:
-    """resnet18.onnx (with the benchmark's ROI features when ``roi_nodes``), verified if ``verify``."""
+                        roi_nodes: Optional[int] = None, quantize_resnet: Optional[str] = None,
+                        calibration_images: Optional[str] = None, reduce_range: bool = True,
+                        vocabulary: str = "ai2thor") -> _Written:
+    """resnet18.onnx (with the benchmark's ROI features when ``roi_nodes``; static int8 if
+    ``quantize_resnet``), verified if ``verify``: float32 to 1e-3 of the output scale, int8 by feature
+    cosine on frames held out from its calibration."""
     from gmn.export.perception import RESNET_INPUT
 
     path, module = export_resnet(out_dir, resnet_weights, resnet_seed, roi_nodes)
-    entry = model_entry(path, weights=module.weights_tag)
+    quantization, held_out = None, None
+    if quantize_resnet is not None:
+        from gmn.export.calibration import benchmark_frames, image_folder_frames
+
+        count = 2 * RESNET_CALIBRATION_FRAMES  # every other frame calibrates, the rest verify
+        if calibration_images is not None:
+            frames, source = image_folder_frames(calibration_images, count, RESNET_INPUT, roi_nodes), str(calibration_images)
+        else:
+            frames, source = benchmark_frames(count, RESNET_INPUT, roi_nodes, vocabulary), "rendered benchmark frames"
+        calibration, held_out = (frames[::2], frames[1::2]) if len(frames) > 1 else (frames, frames)
+        quantization = quantize_resnet_model(path, calibration, reduce_range, source)
+    entry = model_entry(path, weights=module.weights_tag, quantization=quantization)
     v = None
-    if verify:
+    if verify and quantization is not None:
+        from gmn.export.verify import verify_resnet_int8
+
+        v = verify_resnet_int8(module, str(path), held_out, min_cosine=RESNET_INT8_MIN_COSINE)
+    elif verify:
         from gmn.export.verify import verify_image_model, verify_roi_model
 
         v = (verify_image_model(module, str(path), RESNET_INPUT) if roi_nodes is None

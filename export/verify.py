@@ -220,3 +220,48 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
                           f"(need {min_cosine})")
     return {"batch_sizes": list(batch_sizes), "images": sum(len(r[2]) for r in refs), **a,
             "min_agreement": min_agreement, "min_cosine": min_cosine}
+
+
+def _cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cosine of paired rows of a, b (..., D) → (...)."""
+    return (a * b).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-12)
+
+
+@torch.no_grad()
+def verify_resnet_int8(module: torch.nn.Module, onnx_path: str, frames: list[dict], min_cosine: float = 0.95) -> dict:
+    """An int8 ResNet (``quantize_resnet``) against the float32 PyTorch module on held-out ``frames``
+    (the model's inputs, batch 1 each), run at batch 1 and in pairs (batch 2). The feature map's cosine
+    per frame (flattened) and, for the ROI model, the det_features' cosine per detected category;
+    ParityError when a mean cosine is below ``min_cosine``, a shape differs or an output is not finite."""
+    session = make_session(onnx_path)
+    names = [i.name for i in session.get_inputs()]
+    refs, gots = [], []
+    batches = [frames[i:i + 1] for i in range(len(frames))] + [frames[i:i + 2] for i in range(0, len(frames) - 1, 2)]
+    for items in batches:
+        feed = {n: np.concatenate([f[n] for f in items]) for n in names}
+        ref = module(*[torch.from_numpy(feed[n]) for n in names])
+        ref = [r.numpy() for r in (ref if isinstance(ref, tuple) else (ref,))]
+        got = session.run(None, feed)
+        _check_outputs(onnx_path, session, ref, got, len(items), atol=None)  # shapes and finite only
+        if len(items) == 1:
+            refs.append(ref)
+            gots.append(got + [feed.get("det_scores")])
+    ref_map, got_map = (np.concatenate([x[0] for x in xs]).reshape(len(frames), -1).astype(np.float64) for xs in (refs, gots))
+    cos = _cosine(ref_map, got_map)
+    out = {"batch_sizes": [1, 2], "frames": len(frames), "feature_map_mean_cosine": float(cos.mean()),
+           "feature_map_min_cosine": float(cos.min()),
+           "feature_map_rel_error": float(np.linalg.norm(got_map - ref_map) / max(np.linalg.norm(ref_map), 1e-12)),
+           "min_cosine": min_cosine}
+    failed = out["feature_map_mean_cosine"] < min_cosine
+    if len(refs[0]) > 1:  # the ROI model: det_features of the detected categories
+        rf, gf = (np.concatenate([x[1] for x in xs]).astype(np.float64) for xs in (refs, gots))
+        detected = np.concatenate([x[2] for x in gots]) > 0  # (frames, N)
+        det_cos = _cosine(rf, gf)[detected]
+        out["det_features_detected"] = int(detected.sum())
+        out["det_features_mean_cosine"] = float(det_cos.mean()) if det_cos.size else None
+        failed |= bool(det_cos.size) and out["det_features_mean_cosine"] < min_cosine
+    if failed:
+        raise ParityError(f"{onnx_path}: int8 ResNet-18 vs float32 PyTorch on {len(frames)} frames: mean feature-map "
+                          f"cosine {out['feature_map_mean_cosine']:.4f}, det_features "
+                          f"{out.get('det_features_mean_cosine')} (need {min_cosine} each)")
+    return out
