@@ -18,6 +18,7 @@ against the float32 PyTorch policy with ``QUANTIZED_ATOL`` / ``QUANTIZED_RTOL`` 
 ``quantize_detector="int8"`` (opt-in) runs the same ``quantize_dynamic`` on detector.onnx, for its
 ``MatMul`` / ``Gemm`` (the transformer and the heads); the ResNet-50 convolutions stay float32:
 onnxruntime's dynamic ``ConvInteger`` was measured 4× *slower* than the float ``Conv`` (docs/export.md).
+``"int8_static"`` makes those convolutions static int8 first (calibrated, as ``quantize_resnet`` below).
 Its check is detection agreement with the float32 PyTorch detector (``DETECTOR_INT8_MIN_*``).
 
 ``quantize_resnet="int8"`` (opt-in) turns resnet18.onnx into a *static* int8 model (``quantize_static``,
@@ -56,16 +57,17 @@ OBSERVATION_SOURCES = {"resnet": "resnet:feature_map", "det_features": "detector
                        "det_boxes": "detector:det_boxes", "det_scores": "detector:det_scores",
                        "target": "runtime: vocabulary index of --target"}
 """Where the robot gets each observation input: ``<perception model>:<its output>``, or the runtime."""
-QUANTIZE_DETECTOR = {"int8": ["MatMul", "Gemm"]}
-"""What ``quantize_detector`` accepts and the ONNX ops of detector.onnx it turns int8 (dynamic)."""
+QUANTIZE_DETECTOR = {"int8": ["MatMul", "Gemm"], "int8_static": ["Conv", "MatMul", "Gemm"]}
+"""What ``quantize_detector`` accepts and the ONNX ops of detector.onnx it turns int8: ``"int8"`` — the
+matrix products, dynamic; ``"int8_static"`` — also the backbone's convolutions, static (calibrated, QDQ)."""
 DETECTOR_INT8_MIN_AGREEMENT, DETECTOR_INT8_MIN_COSINE = 0.9, 0.9
 """An int8 detector must agree with the float32 PyTorch detector on at least this fraction of the
 (image, category) detected / not-detected decisions, with mean feature cosine at least this (over
 categories both detect), on the verification images."""
 QUANTIZE_RESNET = ("int8",)
 """What ``quantize_resnet`` accepts: ``"int8"`` — static (calibrated) QDQ int8 of the ResNet-18 trunk."""
-RESNET_CALIBRATION_FRAMES = 32
-"""Frames that calibrate an int8 ResNet-18; as many again, held out, verify it."""
+CALIBRATION_FRAMES = 32
+"""Frames that calibrate a static int8 model (ResNet-18, detector); as many again, held out, verify it."""
 RESNET_INT8_MIN_COSINE = 0.95
 """An int8 ResNet-18 must keep the mean cosine of its feature map (and of the ROI model's det_features)
 to the float32 PyTorch model's at least this on the held-out frames (measured: docs/export.md)."""
@@ -194,10 +196,22 @@ def quantize_policy(path: Path, quantize: str, reduce_range: bool = True) -> dic
             "activations": "uint8, dynamic (per step)"}
 
 
-def quantize_detector_model(path: Path, quantize_detector: str, reduce_range: bool = True) -> dict:
+def quantize_detector_model(path: Path, quantize_detector: str, reduce_range: bool = True,
+                            frames: Optional[list[dict]] = None, source: str = "") -> dict:
     """Rewrite ``path`` (detector.onnx) with int8 weights for the ops ``QUANTIZE_DETECTOR[quantize_detector]``,
-    atomically; returns the sidecar record."""
+    atomically; returns the sidecar record. ``int8_static`` first makes the convolutions static int8
+    (calibrated on ``frames``, as ``quantize_resnet_model``), then the matrix products dynamic int8."""
     ops = QUANTIZE_DETECTOR[quantize_detector]
+    if quantize_detector == "int8_static":
+        if not frames:
+            raise ValueError("quantize_detector='int8_static' needs calibration frames")
+        _quantize_static(path, frames, reduce_range, op_types=["Conv"])
+        _quantize_dynamic(path, ["MatMul", "Gemm"], reduce_range)
+        return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_static (Conv, QDQ) + "
+                "quantize_dynamic (MatMul, Gemm)", "ops": list(ops), "weights": _weights_record(reduce_range),
+                "reduce_range": bool(reduce_range),
+                "activations": "uint8: static (min-max calibrated) at the convolutions, dynamic at the matrix products",
+                "calibration": {"frames": len(frames), "source": source}}
     _quantize_dynamic(path, ops, reduce_range)
     return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_dynamic", "ops": list(ops),
             "weights": _weights_record(reduce_range), "reduce_range": bool(reduce_range), "activations": "uint8, dynamic (per call)",
@@ -254,7 +268,7 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
            detector_size: tuple[int, int] = (480, 480), score_threshold: float = 0.3, resnet: bool = True,
            resnet_weights: Optional[str] = None, resnet_seed: Optional[int] = None, verify: bool = True,
            verify_steps: Optional[int] = None, quantize: Optional[Literal["lstm", "all"]] = None,
-           allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8"]] = None,
+           allow_feature_mismatch: bool = False, quantize_detector: Optional[Literal["int8", "int8_static"]] = None,
            int8_reduce_range: bool = True, quantize_resnet: Optional[Literal["int8"]] = None,
            calibration_images: Optional[str] = None) -> dict:
     """Export a checkpoint for the edge runtime and verify it against PyTorch.
@@ -282,13 +296,15 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         allow_feature_mismatch: export even when the perception would not produce the features the
             policy was trained on (checkpoint ``feature_source``); recorded in the sidecar
             (``features.override``), which ``gmn-edge`` otherwise refuses (docs/export.md, "Feature source").
-        quantize_detector: None (float32 detector.onnx) or 'int8' (int8 weights of its matrix
-            products; the backbone convolutions stay float32); checked by detection agreement with the
-            float32 PyTorch detector (``DETECTOR_INT8_MIN_AGREEMENT`` / ``_COSINE``), recorded in the sidecar.
+        quantize_detector: None (float32 detector.onnx), 'int8' (int8 weights of its matrix products,
+            dynamic; the backbone convolutions stay float32) or 'int8_static' (also the convolutions, static,
+            calibrated on ``calibration_images``); checked by detection agreement with the float32 PyTorch
+            detector (``DETECTOR_INT8_MIN_AGREEMENT`` / ``_COSINE``), recorded in the sidecar.
         quantize_resnet: None (float32 resnet18.onnx) or 'int8' (static QDQ int8 of the ResNet-18 trunk,
             calibrated on ``calibration_images``; the ROI head stays float32); checked by feature cosine with
             the float32 PyTorch model on held-out frames (``RESNET_INT8_MIN_COSINE``), recorded in the sidecar.
-        calibration_images: with ``quantize_resnet``: a folder of the robot's camera frames (.png / .jpg);
+        calibration_images: with ``quantize_resnet`` / ``quantize_detector='int8_static'``: a folder of the
+            robot's camera frames (.png / .jpg);
             None: frames rendered by the built-in benchmark (right for a benchmark-trained policy).
         int8_reduce_range: with ``quantize`` / ``quantize_detector`` / ``quantize_resnet``: 7-bit int8 weights (onnxruntime's
             ``reduce_range``), accurate on every CPU; False: the full 8-bit range, for robots whose CPU has
@@ -305,8 +321,9 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
         raise ValueError(f"quantize_resnet={quantize_resnet!r}: expected None or one of {list(QUANTIZE_RESNET)}")
     if quantize_resnet is not None and not resnet:
         raise ValueError(f"quantize_resnet={quantize_resnet!r} needs the ResNet-18 export (resnet true)")
-    if calibration_images is not None and quantize_resnet is None:
-        raise ValueError(f"calibration_images={calibration_images!r} is only used with quantize_resnet='int8'")
+    if calibration_images is not None and quantize_resnet is None and quantize_detector != "int8_static":
+        raise ValueError(f"calibration_images={calibration_images!r} is only used with quantize_resnet='int8' or "
+                         "quantize_detector='int8_static'")
     if calibration_images is not None and not Path(calibration_images).is_dir():
         raise ValueError(f"calibration_images={calibration_images!r}: not a folder (expected a folder of .png / .jpg "
                          "camera frames)")
@@ -416,7 +433,8 @@ def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, s
                                                 calibration_images, int8_reduce_range, policy.config.vocabulary)
     if detector is not None:
         written["detector"] = _export_detector_step(out_dir, detector, vocab.categories, label_map, detector_size,
-                                                    score_threshold, verify, quantize_detector, int8_reduce_range)
+                                                    score_threshold, verify, quantize_detector, int8_reduce_range,
+                                                    calibration_images, policy.config.vocabulary)
     features = _check_feature_source(ckpt, trained, written, roi, seed, allow_feature_mismatch)
     if roi:  # the benchmark's ROI features come out of resnet18.onnx, from the detector's boxes
         observation = [dict(o, source="resnet:det_features") if o["name"] == "det_features" else o for o in observation]
@@ -524,12 +542,12 @@ def _roi_head_nodes(model) -> list[str]:
     return names
 
 
-def quantize_resnet_model(path: Path, frames: list[dict], reduce_range: bool = True, source: str = "") -> dict:
-    """Rewrite ``path`` (resnet18.onnx) as a static int8 model, atomically; returns the sidecar record.
-
-    onnxruntime's ``quantize_static`` in QDQ format, calibrated (min-max) on ``frames`` (the model's
-    inputs): uint8 activations and int8 per-channel weights — onnxruntime's fast u8s8 convolution
-    on x86 (signed activations were no faster than float32 here: docs/export.md, "int8 ResNet-18")."""
+def _quantize_static(path: Path, frames: list[dict], reduce_range: bool, op_types: Optional[list[str]] = None) -> list[str]:
+    """Rewrite ``path`` as a static int8 model, atomically: onnxruntime's ``quantize_static`` in QDQ
+    format, calibrated (min-max) on ``frames`` (the model's inputs), uint8 activations and int8
+    per-channel weights — onnxruntime's fast u8s8 kernels on x86 (signed activations were no faster than
+    float32 here: docs/export.md, "int8 ResNet-18"); ``op_types``: only these ops (None: all it can).
+    The ROI head, if any, stays float32. Returns the names of the nodes kept float32 that way."""
     import onnx
     from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
@@ -549,14 +567,36 @@ def quantize_resnet_model(path: Path, frames: list[dict], reduce_range: bool = T
         excluded = _roi_head_nodes(onnx.load(str(pre)))
         quantize_static(str(pre), str(out), Frames(), quant_format=QuantFormat.QDQ, per_channel=True,
                         reduce_range=reduce_range, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        nodes_to_exclude=excluded)
+                        nodes_to_exclude=excluded, op_types_to_quantize=op_types)
         publish(str(out), path)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    return excluded
+
+
+def quantize_resnet_model(path: Path, frames: list[dict], reduce_range: bool = True, source: str = "") -> dict:
+    """Rewrite ``path`` (resnet18.onnx) as a static int8 model (``_quantize_static``), atomically;
+    returns the sidecar record."""
+    excluded = _quantize_static(path, frames, reduce_range)
     return {"mode": "int8", "tool": "onnxruntime.quantization.quantize_static", "format": "QDQ",
             "weights": _weights_record(reduce_range), "reduce_range": bool(reduce_range),
             "activations": "uint8, static (min-max calibrated)", "calibration": {"frames": len(frames), "source": source},
             "kept_float32": "the ROI head (RoiAlign and its projection)" if excluded else None}
+
+
+def calibration_frames(calibration_images: Optional[str], size: tuple[int, int], num_nodes: Optional[int],
+                       vocabulary: str) -> tuple[list[dict], list[dict], str]:
+    """(calibration frames, held-out frames, source) for a static int8 model: ``CALIBRATION_FRAMES``
+    of each, from ``calibration_images`` or rendered by the benchmark (``gmn.export.calibration``)."""
+    from gmn.export.calibration import benchmark_frames, image_folder_frames
+
+    count = 2 * CALIBRATION_FRAMES  # every other frame calibrates, the rest verify
+    if calibration_images is not None:
+        frames, source = image_folder_frames(calibration_images, count, size, num_nodes), str(calibration_images)
+    else:
+        frames, source = benchmark_frames(count, size, num_nodes, vocabulary), "rendered benchmark frames"
+    calibration, held_out = (frames[::2], frames[1::2]) if len(frames) > 1 else (frames, frames)
+    return calibration, held_out, source
 
 
 def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_seed: int, verify: bool,
@@ -571,14 +611,7 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
     path, module = export_resnet(out_dir, resnet_weights, resnet_seed, roi_nodes)
     quantization, held_out = None, None
     if quantize_resnet is not None:
-        from gmn.export.calibration import benchmark_frames, image_folder_frames
-
-        count = 2 * RESNET_CALIBRATION_FRAMES  # every other frame calibrates, the rest verify
-        if calibration_images is not None:
-            frames, source = image_folder_frames(calibration_images, count, RESNET_INPUT, roi_nodes), str(calibration_images)
-        else:
-            frames, source = benchmark_frames(count, RESNET_INPUT, roi_nodes, vocabulary), "rendered benchmark frames"
-        calibration, held_out = (frames[::2], frames[1::2]) if len(frames) > 1 else (frames, frames)
+        calibration, held_out, source = calibration_frames(calibration_images, RESNET_INPUT, roi_nodes, vocabulary)
         quantization = quantize_resnet_model(path, calibration, reduce_range, source)
     entry = model_entry(path, weights=module.weights_tag, quantization=quantization)
     v = None
@@ -596,12 +629,19 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
 
 def _export_detector_step(out_dir: Path, detector: str, categories, label_map: str, detector_size,
                           score_threshold: float, verify: bool, quantize_detector: Optional[str],
-                          reduce_range: bool) -> _Written:
+                          reduce_range: bool, calibration_images: Optional[str] = None,
+                          vocabulary: str = "ai2thor") -> _Written:
     """detector.onnx (its entry records the resolved label map; int8 if ``quantize_detector``),
-    verified if ``verify``: float32 to 1e-3 of the output scale, int8 by detection agreement."""
+    verified if ``verify``: float32 to 1e-3 of the output scale, int8 by detection agreement (on
+    random images; ``int8_static`` on frames held out from its calibration)."""
     size = (int(detector_size[0]), int(detector_size[1]))
     path, module, mapping = export_detector(out_dir, detector, categories, label_map, size, score_threshold)
-    quantization = quantize_detector_model(path, quantize_detector, reduce_range) if quantize_detector is not None else None
+    quantization, held_out = None, None
+    if quantize_detector == "int8_static":
+        calibration, held_out, source = calibration_frames(calibration_images, size, None, vocabulary)
+        quantization = quantize_detector_model(path, quantize_detector, reduce_range, calibration, source)
+    elif quantize_detector is not None:
+        quantization = quantize_detector_model(path, quantize_detector, reduce_range)
     entry = model_entry(path, source=str(detector), label_map=mapping, score_threshold=score_threshold,
                         quantization=quantization)
     v = None
@@ -613,8 +653,9 @@ def _export_detector_step(out_dir: Path, detector: str, categories, label_map: s
         from gmn.export.verify import verify_detector_agreement
 
         v = verify_detector_agreement(module, str(path), size, min_agreement=DETECTOR_INT8_MIN_AGREEMENT,
-                                      min_cosine=DETECTOR_INT8_MIN_COSINE)
-        print(f"gmn export: detector (int8 {quantize_detector}) agrees with float32 PyTorch on "
+                                      min_cosine=DETECTOR_INT8_MIN_COSINE,
+                                      images=None if held_out is None else [f["image"] for f in held_out])
+        print(f"gmn export: detector ({quantize_detector}) agrees with float32 PyTorch on "
               f"{v['decisions_agree']:.1%} of detected/not-detected decisions over {v['images']} images (box IoU "
               f"{v['mean_box_iou']}, feature cosine {v['mean_feature_cosine']}, max |score diff| "
               f"{v['max_abs_score_diff']:.2e})")

@@ -195,22 +195,25 @@ def detection_agreement(ref: tuple, got: tuple) -> dict:
 @torch.no_grad()
 def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_shape: tuple[int, int],
                               batch_sizes=(1, 2), rounds: int = 4, min_agreement: float = 0.9,
-                              min_cosine: float = 0.9, seed: int = 0) -> dict:
+                              min_cosine: float = 0.9, seed: int = 0, images: list[np.ndarray] | None = None) -> dict:
     """An inexact (int8) detector against the float32 PyTorch one on ``rounds`` random uint8 images
-    per batch size: ``detection_agreement`` over all of them; ParityError when the decisions agree on
-    less than ``min_agreement``, the mean feature cosine is below ``min_cosine``, a shape differs or
-    an output is not finite."""
+    per batch size, or on ``images`` ((1, H, W, 3) each: every one at batch 1, then in pairs):
+    ``detection_agreement`` over all of them; ParityError when the decisions agree on less than
+    ``min_agreement``, the mean feature cosine is below ``min_cosine``, a shape differs or an output is
+    not finite."""
     session = make_session(onnx_path)
     rng = np.random.default_rng(seed)
+    if images is None:
+        batches = [rng.integers(0, 256, (b, *image_shape, 3), dtype=np.uint8) for b in batch_sizes for _ in range(rounds)]
+    else:
+        batches = [*images, *(np.concatenate(images[i:i + 2]) for i in range(0, len(images) - 1, 2))]
     refs, gots = [], []
-    for batch in batch_sizes:
-        for _ in range(rounds):
-            image = rng.integers(0, 256, (batch, *image_shape, 3), dtype=np.uint8)  # (B, H, W, 3)
-            ref = [r.numpy() for r in module(torch.from_numpy(image))]
-            got = session.run(None, {session.get_inputs()[0].name: image})
-            _check_outputs(onnx_path, session, ref, got, batch, atol=None)  # shapes and finite only
-            refs.append(ref)
-            gots.append(got)
+    for image in batches:  # (B, H, W, 3)
+        ref = [r.numpy() for r in module(torch.from_numpy(image))]
+        got = session.run(None, {session.get_inputs()[0].name: image})
+        _check_outputs(onnx_path, session, ref, got, len(image), atol=None)  # shapes and finite only
+        refs.append(ref)
+        gots.append(got)
     cat = lambda xs, i: np.concatenate([x[i] for x in xs])  # noqa: E731
     a = detection_agreement(tuple(cat(refs, i) for i in range(3)), tuple(cat(gots, i) for i in range(3)))
     cosine = a["mean_feature_cosine"]
@@ -218,8 +221,9 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
         raise ParityError(f"{onnx_path}: int8 detector vs float32 PyTorch: detected/not-detected decisions agree on "
                           f"{a['decisions_agree']:.1%} (need {min_agreement:.0%}), mean feature cosine {cosine} "
                           f"(need {min_cosine})")
-    return {"batch_sizes": list(batch_sizes), "images": sum(len(r[2]) for r in refs), **a,
-            "min_agreement": min_agreement, "min_cosine": min_cosine}
+    return {"batch_sizes": sorted({len(b) for b in batches}), "images": sum(len(r[2]) for r in refs), **a,
+            "min_agreement": min_agreement, "min_cosine": min_cosine,
+            "image_source": "random" if images is None else "held-out calibration frames"}
 
 
 def _cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -58,7 +58,7 @@ def test_runtime_loads_and_runs_the_int8_detector(int8_export):
 
 @pytest.mark.parametrize("value", ["int4", "fp16", "INT8"])
 def test_unknown_quantize_detector_is_a_value_error(tmp_path, checkpoints, tiny_detr, value):
-    with pytest.raises(ValueError, match=f"quantize_detector='{value}': expected None or one of \\['int8'\\]"):
+    with pytest.raises(ValueError, match=f"quantize_detector='{value}': expected None or one of \\['int8', 'int8_static'\\]"):
         export(str(checkpoints["stream"]), str(tmp_path / "x"), detector=str(tiny_detr), quantize_detector=value)
     assert not (tmp_path / "x").exists()
 
@@ -66,6 +66,29 @@ def test_unknown_quantize_detector_is_a_value_error(tmp_path, checkpoints, tiny_
 def test_quantize_detector_without_detector_is_a_value_error(tmp_path, checkpoints):
     with pytest.raises(ValueError, match="needs a detector"):
         export(str(checkpoints["stream"]), str(tmp_path / "x"), resnet=False, quantize_detector="int8")
+
+
+def test_static_int8_detector_quantizes_the_convolutions_and_checks_held_out_frames(tmp_path, checkpoints, tiny_detr,
+                                                                                   monkeypatch):
+    import onnx
+
+    import gmn.export.onnx_export as onnx_export
+
+    monkeypatch.setattr(onnx_export, "CALIBRATION_FRAMES", 4)  # 4 calibrate, 4 verify (default 32 + 32)
+    sidecar = export(str(checkpoints["stream"]), str(tmp_path / "out"), detector=str(tiny_detr),
+                     detector_size=(64, 64), resnet=False, quantize_detector="int8_static")
+    q = sidecar["models"]["detector"]["quantization"]
+    assert q["mode"] == "int8_static" and q["ops"] == QUANTIZE_DETECTOR["int8_static"]
+    assert q["calibration"] == {"frames": 4, "source": "rendered benchmark frames"} and q["reduce_range"] is True
+    graph = onnx.load(str(tmp_path / "out" / "detector.onnx")).graph
+    ops = {n.op_type for n in graph.node}
+    assert {"QuantizeLinear", "DequantizeLinear"} <= ops  # static int8 convolutions (QDQ)
+    assert "DynamicQuantizeLinear" in ops or "DynamicQuantizeMatMul" in ops  # and dynamic int8 matrix products
+    producer = {o: n.op_type for n in graph.node for o in n.output}
+    assert any(n.op_type == "Conv" and producer.get(n.input[0]) == "DequantizeLinear" for n in graph.node)
+    v = sidecar["verification"]["detector"]
+    assert v["image_source"] == "held-out calibration frames" and v["images"] == 8 and v["batch_sizes"] == [1, 2]
+    assert v["decisions_agree"] >= 0.9
 
 
 def test_detection_agreement_figures():

@@ -22,7 +22,7 @@ ROI = {"det_features": "roi-resnet18", "resnet": "random-seed-0", "roi_seed": 0}
 def few_frames():
     """Calibrate on 4 frames and verify on 4 (the default is 32 + 32): the tests check the mechanism."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(onnx_export, "RESNET_CALIBRATION_FRAMES", 4)
+        mp.setattr(onnx_export, "CALIBRATION_FRAMES", 4)
         yield
 
 
