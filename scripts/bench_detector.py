@@ -7,7 +7,8 @@ loop rate of the fastest close configuration, printed as Markdown tables (docs/e
 
 The detector is DETR-ResNet-50's architecture with random weights (``bench_latency.save_detr_r50``,
 no download), exported as ``gmn export`` does (``export_detector``; int8 = ``--quantize_detector int8``,
-``quantize_dynamic`` of its MatMul/Gemm). Latency: onnxruntime through ``gmn_edge.model.make_session``
+``quantize_dynamic`` of its MatMul/Gemm; int8_static = ``--quantize_detector int8_static``, also its
+convolutions static int8, calibrated on rendered benchmark frames). Latency: onnxruntime through ``gmn_edge.model.make_session``
 at 1 and 2 intra-op threads, the median over ``--rounds`` rounds of per-round medians of
 ``--repeats`` calls on one frame.
 
@@ -25,9 +26,11 @@ script says so when it happens. The latency figures do not depend on the weights
 
 "robot loop" is ``gmn_edge.model.EdgeModel.perceive`` (ResNet-18 224² + detector) +
 ``PolicyRunner.step`` (paper-size ``stream`` policy, float32: ~6 ms of the loop) on a 300×300
-frame, for the float32 480² baseline and the fastest configuration whose decisions agree on at
-least ``--min-agreement``, each with onnxruntime's threads spinning between calls (its default,
-what gmn-edge did before) and not (``gmn_edge.model.make_session``'s default), rounds interleaved.
+frame, for the float32 480² baseline (with onnxruntime's threads spinning between calls — its
+default, what gmn-edge did before — and not, ``gmn_edge.model.make_session``'s default), the fastest
+configuration whose decisions agree on at least ``--min-agreement``, and the reference size with
+everything int8 (``--quantize_detector int8_static --quantize_resnet int8 --quantize all``); rounds
+interleaved within a configuration.
 The machine's load average is printed before and after.
 """
 
@@ -86,7 +89,7 @@ def main() -> None:
     args = p.parse_args()
 
     from gmn.data.vocabulary import load_vocabulary
-    from gmn.export.onnx_export import export, export_detector, quantize_detector_model
+    from gmn.export.onnx_export import calibration_frames, export, export_detector, quantize_detector_model
     from gmn.export.verify import detection_agreement
     from gmn.models.config import ModelConfig
     from gmn_edge.model import EdgeModel, make_session
@@ -102,12 +105,15 @@ def main() -> None:
 
     variants = {}  # (size, kind) -> detector.onnx
     for size in args.sizes:
-        for kind in ("float32", "int8"):
+        for kind in ("float32", "int8", "int8_static"):
             d = work / f"det_{size}_{kind}"
             d.mkdir(exist_ok=True)
             path, _, _ = export_detector(d, str(detr_dir), categories, "coco", (size, size), 0.3)
             if kind == "int8":
                 quantize_detector_model(path, "int8")
+            elif kind == "int8_static":  # calibrated as gmn export does: rendered benchmark frames
+                calibration, _, source = calibration_frames(None, (size, size), None, "ai2thor")
+                quantize_detector_model(path, "int8_static", frames=calibration, source=source)
             variants[size, kind] = path
 
     ref_key = (args.sizes[0], "float32")
@@ -120,21 +126,24 @@ def main() -> None:
             image = np.zeros((1, k[0], k[0], 3), np.uint8)
             latency[k, threads] = timed(lambda: s.run(None, {"image": image}), 1, args.repeats, args.rounds)
 
-    # The robot loop: the reference and the fastest configuration that keeps the decisions close.
+    # The robot loop: the reference, the fastest configuration that keeps the decisions close, and
+    # everything int8 at the reference size (static int8 detector, int8 ResNet-18 and policy).
     t = args.loop_threads if args.loop_threads in args.threads else args.threads[-1]
     close = [k for k in variants if agreement[k]["decisions_agree"] >= args.min_agreement]
     fastest = min(close, key=lambda k: latency[k, t][0])
     ckpt = work / "stream.ckpt"
     save_checkpoint(ckpt, ModelConfig(memory_mode="stream"))
     frame = frames[len(frames) // 2]
+    configs = {(*ref_key, "float32"): {}, (*fastest, "float32"): {},
+               (ref_key[0], "int8_static", "int8"): {"quantize_resnet": "int8", "quantize": "all"}}
     loop = {}
-    for (size, kind) in dict.fromkeys([ref_key, fastest]):
-        out = work / f"export_{size}_{kind}"
+    for (size, kind, rest), extra in configs.items():
+        out = work / f"export_{size}_{kind}_{rest}"
         export(str(ckpt), str(out), detector=str(detr_dir), detector_size=(size, size), verify=False,
-               quantize_detector="int8" if kind == "int8" else None)
+               quantize_detector=None if kind == "float32" else kind, **extra)
         steps = {}
-        for spinning in (True, False):  # before (onnxruntime's default) and now (gmn-edge's default)
-            edge = EdgeModel(out, threads=t, spinning=spinning)
+        for spinning in ((True, False) if (size, kind) == ref_key else (False,)):
+            edge = EdgeModel(out, threads=t, spinning=spinning)  # before (onnxruntime's default) and gmn-edge's
             state = edge.policy.initial_state(1)
             target = np.array([edge.target_index("Fridge")])
 
@@ -145,7 +154,7 @@ def main() -> None:
 
             steps[spinning] = robot_step
         for spinning, ms in timed_interleaved(steps, 1, args.repeats, args.rounds).items():
-            loop[size, kind, spinning] = ms
+            loop[size, kind, rest, spinning] = ms
     load_after = os.getloadavg()
 
     fmt = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
@@ -169,9 +178,10 @@ def main() -> None:
               "pick one class; only a trained checkpoint shows what int8 / a smaller size does to detections.")
     print(f"\n| robot loop ({t} threads; perceive + policy step, paper-size stream) | onnxruntime threads | ms | Hz |"
           "\n|---|---|---|---|")
-    for (size, kind, spinning), ms in loop.items():
+    for (size, kind, rest, spinning), ms in loop.items():
         spin = "spinning (before)" if spinning else "no spinning (gmn-edge default)"
-        print(f"| DETR-R50 {size}² {kind}, ResNet-18, float32 policy | {spin} | {ms[0]:.0f} [{ms[1]:.0f}–{ms[2]:.0f}] | "
+        parts = "ResNet-18 and policy float32" if rest == "float32" else "`--quantize_resnet int8`, `--quantize all`"
+        print(f"| DETR-R50 {size}² {kind}, {parts} | {spin} | {ms[0]:.0f} [{ms[1]:.0f}–{ms[2]:.0f}] | "
               f"{1e3 / ms[0]:.1f} |")
 
 

@@ -10,9 +10,11 @@ L_s = L_t = 2, the 22-category ai2thor vocabulary) with random weights, exported
 ``gmn.models.info.steady_state``). Perception is ResNet-18 at 224² plus a randomly initialised
 DETR-ResNet-50 (6 + 6 layers, 100 queries, 91 COCO classes — the architecture of facebook/detr-
 resnet-50, no download) at ``--detector-size``. "perception + policy" is the runtime's own path,
-``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame, beside the
-same with onnxruntime's threads spinning between calls (what gmn-edge did before). "--quantize"
-rows time the same checkpoint exported with ``gmn export --quantize lstm`` / ``all`` (int8 weights).
+``gmn_edge.model.EdgeModel.perceive`` + ``PolicyRunner.step``, on a 300×300 frame, each variant in a
+fresh process that loads only its own export (as on a robot; the rounds alternate the variants),
+beside the same with onnxruntime's threads spinning between calls (what gmn-edge did before). "--quantize"
+rows time the same checkpoint exported with ``gmn export --quantize lstm`` / ``all`` (int8 weights);
+``--int8-resnet`` adds the robot step with ``--quantize_resnet int8`` (static int8 ResNet-18) and ``--quantize all``.
 
 Timing: ``--rounds`` rounds of ``--repeats`` calls after a warm-up; each round's median, then the
 median over rounds (the spread over rounds is printed too). The policy-step variants (PyTorch, the
@@ -29,6 +31,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -67,6 +70,32 @@ def timed_interleaved(fns: dict, warmup: int, repeats: int, rounds: int) -> dict
     return {k: (statistics.median(m), min(m), max(m)) for k, m in medians.items()}
 
 
+def robot_step_ms(model_dir: Path, threads: int, spinning: bool, warmup: int, repeats: int) -> float:
+    """Median ms of ``gmn-edge``'s step (``EdgeModel.perceive`` on a 300×300 frame + the policy step) in a
+    fresh Python process that loads only ``model_dir``."""
+    cmd = [sys.executable, __file__, "--robot-step", str(model_dir), str(threads), str(int(spinning)), str(warmup),
+           str(repeats)]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"robot step probe failed: {' '.join(cmd)}\n{done.stderr[-2000:]}")
+    return float(done.stdout.split()[-1])
+
+
+def _robot_step_probe(model_dir: str, threads: str, spinning: str, warmup: str, repeats: str) -> None:
+    from gmn_edge.model import EdgeModel
+
+    edge = EdgeModel(model_dir, threads=int(threads), require_detector=(Path(model_dir) / "detector.onnx").exists(),
+                     spinning=bool(int(spinning)))
+    frame = np.random.default_rng(0).integers(0, 256, (300, 300, 3), dtype=np.uint8)
+    state = edge.policy.initial_state(1)
+
+    def step():
+        o = edge.perceive(frame)
+        o["target"] = np.array([0])
+        edge.policy.step(o, state)
+    print(timed(step, int(warmup), int(repeats), 1)[0])
+
+
 def save_checkpoint(path: Path, config) -> None:
     from gmn.models.build import build_policy
 
@@ -93,6 +122,8 @@ def save_detr_r50(path: Path) -> None:
 
 
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--robot-step":  # the per-process probe of robot_step_ms
+        return _robot_step_probe(*sys.argv[2:7])
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--modes", nargs="+", default=["stream", "window"], choices=["stream", "window", "write_back"])
     p.add_argument("--threads", nargs="+", type=int, default=[1, 2])
@@ -105,6 +136,8 @@ def main() -> None:
     p.add_argument("--no-torch-perception", action="store_true", help="skip PyTorch eager perception rows")
     p.add_argument("--int8", nargs="*", default=["lstm", "all"], choices=["lstm", "all"],
                    help="also time these `gmn export --quantize` variants of the policy (none: --int8 with no value)")
+    p.add_argument("--int8-resnet", action="store_true",
+                   help="also time perception + policy with `gmn export --quantize_resnet int8` (+ --quantize all)")
     p.add_argument("--keep", default=None, help="export into this folder (and keep it) instead of a temp dir")
     p.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = p.parse_args()
@@ -135,6 +168,13 @@ def main() -> None:
                detector_size=(args.detector_size, args.detector_size), resnet=with_perception, verify=False)
         for f in sorted(out.glob("*.onnx")):
             sizes[f"{mode}/{f.name}"] = f.stat().st_size
+        resnet8 = None
+        if with_perception and args.int8_resnet:  # static int8 ResNet-18, and the policy int8 too if asked
+            resnet8 = work / f"{mode}_int8_resnet"
+            export(str(ckpt), str(resnet8), resnet=True, verify=False, quantize_resnet="int8",
+                   quantize="all" if "all" in args.int8 else None, detector=str(detr_dir) if detr_dir else None,
+                   detector_size=(args.detector_size, args.detector_size))
+            sizes[f"{mode}_int8_resnet/resnet18.onnx"] = (resnet8 / "resnet18.onnx").stat().st_size
         int8_dirs = {}
         for q in args.int8:
             int8_dirs[q] = work / f"{mode}_int8_{q}"
@@ -163,26 +203,31 @@ def main() -> None:
                 edge = EdgeModel(out, threads=threads, require_detector=detr_dir is not None)
                 pr = args.perception_repeats
                 image = np.ascontiguousarray(frame[:224, :224])[None]
-                ms = timed(lambda: edge.resnet.run(None, {"image": image}), 2, pr, args.rounds)
-                rows.append(("ResNet-18 224²", "-", "onnxruntime", threads, *ms))
+                resnets = {"onnxruntime": lambda: edge.resnet.run(None, {"image": image})}
+                if resnet8 is not None:
+                    edge8 = EdgeModel(resnet8, threads=threads, require_detector=False)
+                    resnets["onnxruntime, --quantize_resnet int8"] = lambda: edge8.resnet.run(None, {"image": image})
+                for backend, ms in timed_interleaved(resnets, 2, pr, args.rounds).items():
+                    rows.append(("ResNet-18 224²", "-", backend, threads, *ms))
                 if edge.detector is not None:
                     dimg = np.zeros((1, args.detector_size, args.detector_size, 3), np.uint8)
                     ms = timed(lambda: edge.detector.run(None, {"image": dimg}), 1, pr, args.rounds)
                     rows.append((f"DETR-R50 {args.detector_size}²", "-", "onnxruntime", threads, *ms))
 
-                def end_to_end(edge):
-                    def run():
-                        o = edge.perceive(frame)
-                        o["target"] = np_obs["target"]
-                        edge.policy.step(o, np_state)
-                    return run
-
+                # The robot's whole step, each variant in a fresh process that holds only its own export
+                # (as a robot does: in one process, three exports' weights evict each other from cache).
                 # gmn-edge's sessions do not spin between calls; before, they did (onnxruntime's default).
-                spinning = EdgeModel(out, threads=threads, require_detector=detr_dir is not None, spinning=True)
-                loops = {"onnxruntime (gmn-edge)": end_to_end(edge),
-                         "onnxruntime, spinning threads (before)": end_to_end(spinning)}
-                for backend, ms in timed_interleaved(loops, 1, pr, args.rounds).items():
-                    rows.append(("perception + policy", mode, backend, threads, *ms))
+                loops = {"onnxruntime (gmn-edge)": (out, False), "onnxruntime, spinning threads (before)": (out, True)}
+                if resnet8 is not None:
+                    q = " + --quantize all policy" if "all" in args.int8 else ""
+                    loops[f"onnxruntime (gmn-edge), --quantize_resnet int8{q}"] = (resnet8, False)
+                loop_ms = {k: [] for k in loops}
+                for _ in range(args.rounds):
+                    for k, (d, spin) in loops.items():
+                        loop_ms[k].append(robot_step_ms(d, threads, spin, args.warmup, max(pr, 20)))
+                for backend, m in loop_ms.items():
+                    rows.append(("perception + policy", mode, backend, threads,
+                                 statistics.median(m), min(m), max(m)))
                 if not args.no_torch_perception:
                     resnet = ResNetFeatures()
                     with torch.no_grad():
