@@ -44,10 +44,13 @@ except Exception:  # ImportError, or a broken CUDA build: fall back to the refer
     _fused_selective_scan = None
 
 
-FAST_SCAN_MAX_ELEMENTS = 1 << 23
-"""Largest (B, L, d_inner, d_state) the fast scan materialises (32 MB per float32 tensor; it holds
-three). The node scan at batch 1 is 0.18 M elements, the window rescan at paper size (B·N = 22
-tracks, T = 35) 6.3 M; training-sized rescans (B·N in the hundreds) stay on the reference loop."""
+FAST_SCAN_MAX_ELEMENTS = 1 << 20
+"""Largest (B, L, d_inner, d_state) the traced graph forms with ``linear_scan`` (4 MB per float32
+tensor). The node scan at batch 1 (0.18 M elements) stays on it; the window rescan at paper size
+(B·N = 22 tracks, T = 35: 6.3 M) takes the reference loop, whose per-token (22, 16, 512) terms stay in
+cache where the fast path's whole-window 25 MB decay and drive tensors are split, multiplied and
+concatenated through memory: the exported window step 89.7 → 71.3 ms on one thread, logits equal
+to 3e-8 (docs/export.md, *The traced Mamba block*)."""
 
 
 def softplus(x: Tensor) -> Tensor:
