@@ -619,6 +619,10 @@ def _export_resnet_step(out_dir: Path, resnet_weights: Optional[str], resnet_see
         from gmn.export.verify import verify_resnet_int8
 
         v = verify_resnet_int8(module, str(path), held_out, min_cosine=RESNET_INT8_MIN_COSINE)
+        det = (f", det_features {v['det_features_mean_cosine']:.4f} over {v['det_features_detected']} detections"
+               if v.get("det_features_mean_cosine") is not None else "")
+        print(f"gmn export: resnet18 (int8) vs float32 PyTorch on {v['frames']} held-out frames: feature-map cosine "
+              f"mean {v['feature_map_mean_cosine']:.4f} (min {v['feature_map_min_cosine']:.4f}){det}")
     elif verify:
         from gmn.export.verify import verify_image_model, verify_roi_model
 
