@@ -9,7 +9,8 @@ unless every ONNX argmax equals PyTorch's and logits and values agree within ``a
 int8 export (``exact_actions=False``) only the tolerance is enforced and the greedy-action
 agreement is counted and reported. Any non-finite output, PyTorch's or ONNX's, fails the check
 (a difference of NaN compares as "within tolerance" otherwise). An int8 detector is checked by
-``verify_detector_agreement``: its detections against the float32 PyTorch detector's.
+``verify_detector_agreement``: its detections against the float32 PyTorch detector's; a static int8
+ResNet-18 by ``verify_resnet_int8``: its features' cosine to the float32 model's on held-out frames.
 """
 
 from __future__ import annotations
@@ -174,6 +175,11 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / np.maximum(area(a) + area(b) - inter, 1e-12)
 
 
+def _cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cosine of paired rows of a, b (..., D) → (...)."""
+    return (a * b).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-12)
+
+
 def detection_agreement(ref: tuple, got: tuple) -> dict:
     """How far detector outputs ``got`` are from the reference ``ref``, each (det_features (B, N, 256),
     det_boxes (B, N, 4), det_scores (B, N)), as the policy sees them: a category is detected where its
@@ -184,7 +190,7 @@ def detection_agreement(ref: tuple, got: tuple) -> dict:
     gf, gb, gs = (np.asarray(x, np.float64) for x in got)
     rdet, gdet = rs > 0, gs > 0  # (B, N)
     both = rdet & gdet
-    cos = (rf * gf).sum(-1) / np.maximum(np.linalg.norm(rf, axis=-1) * np.linalg.norm(gf, axis=-1), 1e-12)  # (B, N)
+    cos = _cosine(rf, gf)  # (B, N)
     return {"decisions": int(rdet.size), "decisions_agree": float((rdet == gdet).mean()),
             "detected_ref": int(rdet.sum()), "detected_both": int(both.sum()),
             "mean_box_iou": float(box_iou(rb, gb)[both].mean()) if both.any() else None,
@@ -224,11 +230,6 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
     return {"batch_sizes": sorted({len(b) for b in batches}), "images": sum(len(r[2]) for r in refs), **a,
             "min_agreement": min_agreement, "min_cosine": min_cosine,
             "image_source": "random" if images is None else "held-out calibration frames"}
-
-
-def _cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cosine of paired rows of a, b (..., D) → (...)."""
-    return (a * b).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-12)
 
 
 @torch.no_grad()
