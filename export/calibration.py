@@ -1,11 +1,13 @@
-"""Calibration frames for the static int8 ResNet-18 (``gmn export --quantize_resnet int8``, docs/export.md).
+"""Calibration frames for the static int8 perception models (``gmn export --quantize_resnet int8``,
+``--quantize_detector int8_static``; docs/export.md).
 
 Static quantization fixes every activation's int8 range from frames run through the float model,
-so the frames must look like the robot's. Two sources, each a list of the ResNet model's inputs:
+so the frames must look like the robot's. Two sources, each a list of the model's inputs:
 
 - ``benchmark_frames``: frames rendered by the built-in benchmark's renderer (one scene per room
   type, seeded, states evenly spaced), resized to 224² the way ``gmn-edge`` resizes a camera frame
-  (``cv2.INTER_AREA``), with the benchmark detector's boxes per category — the robot's inputs for a
+  (``cv2.INTER_AREA``), with the benchmark detector's best box per category (``best_per_category``,
+  as the env reduces the data's detections) — the robot's inputs for a
   policy trained on the benchmark;
 - ``image_folder_frames``: the robot's own images (``*.png`` / ``*.jpg`` in a folder), for a policy
   trained on real or AI2-THOR images; without boxes (no category detected).
@@ -47,6 +49,7 @@ def benchmark_frames(count: int, size: tuple[int, int], num_nodes: Optional[int]
     import zlib
 
     from gmn.data.vocabulary import load_vocabulary
+    from gmn.envs.offline import BOX_COLUMNS, DETECTION_COLUMNS, LABEL_COLUMN, SCORE_COLUMN, best_per_category
     from gmn.envs.synth.detector import detect
     from gmn.envs.synth.generate import build_scene, scene_seed
     from gmn.envs.synth.grid import parse_state_key, state_graph
@@ -68,12 +71,15 @@ def benchmark_frames(count: int, size: tuple[int, int], num_nodes: Optional[int]
         for key in (keys[j] for j in np.linspace(0, len(keys) - 1, n).round().astype(int)):
             fr = renderer.render(*parse_state_key(key))
             item = {"image": _resize(fr.rgb, size)}
-            if num_nodes is not None:
-                item.update(_no_boxes(num_nodes))
-                for d in detect(fr, np.random.default_rng([seed, zlib.crc32(key.encode())])):
-                    c = vocab.index(scene.objects[d.object_index].object_type)
-                    if c < num_nodes and d.score > item["det_scores"][0, c]:
-                        item["det_scores"][0, c], item["det_boxes"][0, c] = d.score, d.box
+            if num_nodes is not None:  # the detector's rows, reduced per category as the env gives them to the policy
+                dets = detect(fr, np.random.default_rng([seed, zlib.crc32(key.encode())]))
+                rows = np.zeros((len(dets), DETECTION_COLUMNS), np.float32)
+                for r, d in enumerate(dets):
+                    rows[r, SCORE_COLUMN] = d.score
+                    rows[r, LABEL_COLUMN] = vocab.index(scene.objects[d.object_index].object_type) + 1  # 1-based
+                    rows[r, BOX_COLUMNS] = d.box
+                _, boxes, scores = best_per_category(rows, num_nodes)
+                item.update(det_boxes=boxes[None], det_scores=scores[None])
             frames.append(item)
     return frames
 

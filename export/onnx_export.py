@@ -205,8 +205,9 @@ def quantize_detector_model(path: Path, quantize_detector: str, reduce_range: bo
     if quantize_detector == "int8_static":
         if not frames:
             raise ValueError("quantize_detector='int8_static' needs calibration frames")
-        _quantize_static(path, frames, reduce_range, op_types=["Conv"])
-        _quantize_dynamic(path, ["MatMul", "Gemm"], reduce_range)
+        dynamic = QUANTIZE_DETECTOR["int8"]  # the matrix products, as in 'int8'
+        _quantize_static(path, frames, reduce_range, op_types=[op for op in ops if op not in dynamic])
+        _quantize_dynamic(path, dynamic, reduce_range)
         return {"mode": quantize_detector, "tool": "onnxruntime.quantization.quantize_static (Conv, QDQ) + "
                 "quantize_dynamic (MatMul, Gemm)", "ops": list(ops), "weights": _weights_record(reduce_range),
                 "reduce_range": bool(reduce_range),
@@ -414,7 +415,7 @@ def swap_into_place(new_dir: Path, out_dir: Path) -> None:
 
 def _export_into(ckpt: str, out_dir: Path, detector, label_map, detector_size, score_threshold, resnet, resnet_weights,
                  resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
-                 quantize_detector, int8_reduce_range, quantize_resnet=None, calibration_images=None) -> dict:
+                 quantize_detector, int8_reduce_range, quantize_resnet, calibration_images) -> dict:
     """Write and verify every model of the export into ``out_dir``, then its sidecar."""
     from gmn.data.vocabulary import load_vocabulary
 

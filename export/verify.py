@@ -175,7 +175,7 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / np.maximum(area(a) + area(b) - inter, 1e-12)
 
 
-def _cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def row_cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cosine of paired rows of a, b (..., D) → (...)."""
     return (a * b).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-12)
 
@@ -190,7 +190,7 @@ def detection_agreement(ref: tuple, got: tuple) -> dict:
     gf, gb, gs = (np.asarray(x, np.float64) for x in got)
     rdet, gdet = rs > 0, gs > 0  # (B, N)
     both = rdet & gdet
-    cos = _cosine(rf, gf)  # (B, N)
+    cos = row_cosine(rf, gf)  # (B, N)
     return {"decisions": int(rdet.size), "decisions_agree": float((rdet == gdet).mean()),
             "detected_ref": int(rdet.sum()), "detected_both": int(both.sum()),
             "mean_box_iou": float(box_iou(rb, gb)[both].mean()) if both.any() else None,
@@ -212,7 +212,7 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
     if images is None:
         batches = [rng.integers(0, 256, (b, *image_shape, 3), dtype=np.uint8) for b in batch_sizes for _ in range(rounds)]
     else:
-        batches = [*images, *(np.concatenate(images[i:i + 2]) for i in range(0, len(images) - 1, 2))]
+        batches = [np.concatenate(part) for part in _singles_then_pairs(images)]
     refs, gots = [], []
     for image in batches:  # (B, H, W, 3)
         ref = [r.numpy() for r in module(torch.from_numpy(image))]
@@ -232,6 +232,11 @@ def verify_detector_agreement(module: torch.nn.Module, onnx_path: str, image_sha
             "image_source": "random" if images is None else "held-out calibration frames"}
 
 
+def _singles_then_pairs(items: list) -> list[list]:
+    """Every item alone (batch 1), then consecutive pairs (batch 2): a dynamic batch dim really is dynamic."""
+    return [items[i:i + 1] for i in range(len(items))] + [items[i:i + 2] for i in range(0, len(items) - 1, 2)]
+
+
 @torch.no_grad()
 def verify_resnet_int8(module: torch.nn.Module, onnx_path: str, frames: list[dict], min_cosine: float = 0.95) -> dict:
     """An int8 ResNet (``quantize_resnet``) against the float32 PyTorch module on held-out ``frames``
@@ -240,9 +245,8 @@ def verify_resnet_int8(module: torch.nn.Module, onnx_path: str, frames: list[dic
     ParityError when a mean cosine is below ``min_cosine``, a shape differs or an output is not finite."""
     session = make_session(onnx_path)
     names = [i.name for i in session.get_inputs()]
-    refs, gots = [], []
-    batches = [frames[i:i + 1] for i in range(len(frames))] + [frames[i:i + 2] for i in range(0, len(frames) - 1, 2)]
-    for items in batches:
+    refs, gots = [], []  # the batch-1 outputs: [feature_map (1, 512, 7, 7)(, det_features (1, N, 256))] each
+    for items in _singles_then_pairs(frames):
         feed = {n: np.concatenate([f[n] for f in items]) for n in names}
         ref = module(*[torch.from_numpy(feed[n]) for n in names])
         ref = [r.numpy() for r in (ref if isinstance(ref, tuple) else (ref,))]
@@ -250,18 +254,18 @@ def verify_resnet_int8(module: torch.nn.Module, onnx_path: str, frames: list[dic
         _check_outputs(onnx_path, session, ref, got, len(items), atol=None)  # shapes and finite only
         if len(items) == 1:
             refs.append(ref)
-            gots.append(got + [feed.get("det_scores")])
+            gots.append(got)
     ref_map, got_map = (np.concatenate([x[0] for x in xs]).reshape(len(frames), -1).astype(np.float64) for xs in (refs, gots))
-    cos = _cosine(ref_map, got_map)
+    cos = row_cosine(ref_map, got_map)
     out = {"batch_sizes": [1, 2], "frames": len(frames), "feature_map_mean_cosine": float(cos.mean()),
            "feature_map_min_cosine": float(cos.min()),
            "feature_map_rel_error": float(np.linalg.norm(got_map - ref_map) / max(np.linalg.norm(ref_map), 1e-12)),
            "min_cosine": min_cosine}
     failed = out["feature_map_mean_cosine"] < min_cosine
-    if len(refs[0]) > 1:  # the ROI model: det_features of the detected categories
+    if "det_scores" in names:  # the ROI model: det_features of the detected categories
         rf, gf = (np.concatenate([x[1] for x in xs]).astype(np.float64) for xs in (refs, gots))
-        detected = np.concatenate([x[2] for x in gots]) > 0  # (frames, N)
-        det_cos = _cosine(rf, gf)[detected]
+        detected = np.concatenate([f["det_scores"] for f in frames]) > 0  # (frames, N)
+        det_cos = row_cosine(rf, gf)[detected]
         out["det_features_detected"] = int(detected.sum())
         out["det_features_mean_cosine"] = float(det_cos.mean()) if det_cos.size else None
         failed |= bool(det_cos.size) and out["det_features_mean_cosine"] < min_cosine

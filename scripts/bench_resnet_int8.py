@@ -82,8 +82,11 @@ def main() -> None:
     import h5py
 
     from gmn.data.vocabulary import load_vocabulary
+    from gmn.envs.offline import BOX_COLUMNS
     from gmn.envs.synth.grid import parse_state_key
     from gmn.export.onnx_export import export
+    from gmn.export.verify import row_cosine
+    from gmn.observation import DET_FEATURE_DIM
     from gmn_edge.model import EdgeModel, make_session
 
     out, data_dir = Path(args.out), Path(args.data_dir)
@@ -98,7 +101,9 @@ def main() -> None:
     sessions = {k: make_session(d / "resnet18.onnx") for k, d in exports.items()}
     scenes = json.loads((data_dir / "splits.json").read_text())[args.split]
     copies = {k: out / f"data_{k}" for k in exports}
-    cos_map, cos_det, frames = [], [], []
+    for copy in copies.values():
+        write_copy(data_dir, copy, scenes)
+    cos_map, cos_det, timing_rgb = [], [], None
     for name in scenes:
         renderer, keys = render_scene(data_dir / name, args.room_size, vocab)
         det_file = next((data_dir / name).glob("detr_features_*cls.hdf5")).name
@@ -107,8 +112,8 @@ def main() -> None:
             for key in keys:
                 rgb = renderer.render(*parse_state_key(key)).rgb
                 image = cv2.resize(rgb, (224, 224), interpolation=cv2.INTER_AREA)[None]
-                if len(frames) < 24 and key == keys[len(keys) // 2]:
-                    frames.append(image)
+                if timing_rgb is None:
+                    timing_rgb = rgb  # a benchmark frame (300×300) for the timings below
                 rows = np.asarray(df[key][()])  # (R, 264): roi features, score, label, ..., box
                 feats = {}
                 for k, s in sessions.items():
@@ -117,18 +122,14 @@ def main() -> None:
                         chunk = rows[start:start + n]
                         boxes = np.zeros((1, n, 4), np.float32)
                         scores = np.zeros((1, n), np.float32)
-                        boxes[0, :len(chunk)], scores[0, :len(chunk)] = chunk[:, 260:264], 1.0
+                        boxes[0, :len(chunk)], scores[0, :len(chunk)] = chunk[:, BOX_COLUMNS], 1.0
                         fmap, det = s.run(None, {"image": image, "det_boxes": boxes, "det_scores": scores})
-                        new_rows[start:start + len(chunk), :256] = det[0, :len(chunk)]
+                        new_rows[start:start + len(chunk), :DET_FEATURE_DIM] = det[0, :len(chunk)]
                     outs[k]["resnet"][key], outs[k]["det"][key] = fmap, new_rows
-                    feats[k] = (fmap.ravel(), new_rows[:, :256])
-                a, b = feats["float32"][0], feats["int8"][0]
-                cos_map.append(float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b))))
-                fa, fb = feats["float32"][1], feats["int8"][1]
-                if len(fa):
-                    cos_det.extend((fa * fb).sum(1) / np.maximum(np.linalg.norm(fa, axis=1) * np.linalg.norm(fb, axis=1), 1e-12))
+                    feats[k] = (fmap.ravel(), new_rows[:, :DET_FEATURE_DIM])
+                cos_map.append(float(row_cosine(feats["float32"][0], feats["int8"][0])))
+                cos_det.extend(row_cosine(feats["float32"][1], feats["int8"][1]))
         for k, copy in copies.items():
-            write_copy(data_dir, copy, scenes)
             with h5py.File(copy / name / "resnet18_featuremap.hdf5", "w") as f:
                 for key, v in outs[k]["resnet"].items():
                     f.create_dataset(key, data=v, track_times=False)
@@ -142,12 +143,13 @@ def main() -> None:
 
     load_before = os.getloadavg()
     rows = []
-    frame = cv2.resize(frames[0][0], (300, 300), interpolation=cv2.INTER_LINEAR)
+    frame = timing_rgb
+    image = cv2.resize(frame, (224, 224), interpolation=cv2.INTER_AREA)[None]
     for threads in args.threads:
         fns, loops = {}, {}
         for k, d in exports.items():
             edge = EdgeModel(d, threads=threads, require_detector=False)
-            feed = {"image": frames[0], "det_boxes": np.zeros((1, n, 4), np.float32), "det_scores": np.zeros((1, n), np.float32)}
+            feed = {"image": image, "det_boxes": np.zeros((1, n, 4), np.float32), "det_scores": np.zeros((1, n), np.float32)}
             fns[f"resnet18.onnx {k}"] = (lambda e=edge, f=feed: e.resnet.run(None, f))
             state = edge.policy.initial_state(1)
 

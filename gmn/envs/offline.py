@@ -44,7 +44,7 @@ IMAGES_FILE = "images.hdf5"
 METADATA_FILE = "metadata.json"
 
 DETECTION_COLUMNS = 264  # [:256] feature, [256] score, [257] 1-based label, [260:264] bbox
-_SCORE, _LABEL, _BOX = 256, 257, slice(260, 264)
+SCORE_COLUMN, LABEL_COLUMN, BOX_COLUMNS = 256, 257, slice(260, 264)  # of a detection row
 
 # The navigation actions (Done is index 5 and never moves the agent).
 MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT, LOOK_UP, LOOK_DOWN = range(5)
@@ -136,7 +136,7 @@ def best_per_category(
     scores = np.zeros((n,), np.float32)  # (N,)
     if rows.shape[0] == 0:
         return features, boxes, scores
-    labels = rows[:, _LABEL]
+    labels = rows[:, LABEL_COLUMN]
     lo, hi = float(labels.min()), float(labels.max())
     if not (0.0 <= lo and hi <= n) or not np.array_equal(labels, np.floor(labels)):
         bad = labels[(labels != np.floor(labels)) | (labels < 0) | (labels > n) | ~np.isfinite(labels)]
@@ -144,7 +144,7 @@ def best_per_category(
     # One pass in Python: k is small (<= ~100), and this beats numpy's per-call overhead here.
     # A strictly higher score replaces the kept row, so ties keep the first row (deterministic).
     best_row: dict[int, int] = {}
-    score_list = rows[:, _SCORE].tolist()
+    score_list = rows[:, SCORE_COLUMN].tolist()
     for r, lab in enumerate(labels.astype(np.int64).tolist()):
         if lab > 0 and (lab not in best_row or score_list[r] > score_list[best_row[lab]]):
             best_row[lab] = r
@@ -153,11 +153,11 @@ def best_per_category(
     cat = np.fromiter(best_row.keys(), np.int64, len(best_row)) - 1
     best = np.fromiter(best_row.values(), np.int64, len(best_row))
     features[cat] = rows[best, :DET_FEATURE_DIM]
-    box = rows[best, _BOX].astype(np.float32)
+    box = rows[best, BOX_COLUMNS].astype(np.float32)
     if box.size and float(np.abs(box).max()) > 1.5:
         box = box / float(image_size)
     boxes[cat] = np.clip(box, 0.0, 1.0)
-    scores[cat] = np.clip(rows[best, _SCORE], 0.0, 1.0)
+    scores[cat] = np.clip(rows[best, SCORE_COLUMN], 0.0, 1.0)
     return features, boxes, scores
 
 
