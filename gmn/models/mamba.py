@@ -196,6 +196,8 @@ class Mamba(nn.Module):
         if valid is not None:
             valid = valid.to(x.dtype)
             x = x * valid.unsqueeze(-1)
+        if keep is None and method == "auto" and self._fused_inference_ok(x):
+            return self._scan_inference(x, state, valid)
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, L, d_inner) each
         # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
         # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
@@ -291,6 +293,32 @@ class Mamba(nn.Module):
                 for j in range(1, k_size)]
         return out, torch.cat(tail, dim=1)
 
+    def _fused_inference_ok(self, x: Tensor) -> bool:
+        """The fused inference path: eager CPU float32 with nothing to differentiate."""
+        return self._fused_cpu_ok(x) and not (torch.is_grad_enabled() and (
+            x.requires_grad or any(p.requires_grad for p in self.parameters())))
+
+    def _scan_inference(self, x: Tensor, state: Optional[MambaState], valid: Optional[Tensor]) -> tuple[Tensor, MambaState]:
+        """``scan`` (no ``keep``) in two fused C passes around the projections: conv + SiLU, then
+        softplus(Δ) + the recurrence + D skip + SiLU(z) gate — the ~15 elementwise ops of the
+        PyTorch path over (B, L, d_inner) tensors in two (docs/training.md, *Throughput*). Same
+        function to float rounding (tested against the PyTorch path); no backward."""
+        xz = self.in_proj(x)  # (B, L, 2·d_inner): u | z
+        k, d = self.d_conv, self.d_inner
+        prev = None if state is None else state.conv
+        wT = self.conv1d.weight[:, 0, :].t()  # (d_conv, d_inner)
+        u = fused_scan.conv_silu(xz, d, prev, wT, self.conv1d.bias)  # (B, L, d_inner)
+        if xz.shape[1] >= k - 1:
+            new_conv = xz[:, xz.shape[1] - (k - 1):, :d]  # the last d_conv - 1 conv inputs
+        else:
+            head = xz.new_zeros(xz.shape[0], k - 1, d) if prev is None else prev
+            new_conv = torch.cat([head, xz[..., :d]], dim=1)[:, -(k - 1):]
+        dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
+        y, h = fused_scan.mamba_inner(u, dt @ self.dt_proj.weight.t(), self.dt_proj.bias, valid, At, B, C, self.D,
+                                      xz, None if state is None else state.ssm)
+        return self.out_proj(y), MambaState(new_conv.contiguous(), h)
+
     def _fused_cpu_ok(self, x: Tensor) -> bool:
         return (x.device.type == "cpu" and x.dtype == torch.float32 and not torch.jit.is_tracing()
                 and not torch.compiler.is_compiling() and fused_scan.available())
@@ -315,6 +343,11 @@ class Mamba(nn.Module):
         Any leading dims (*) — a batch (B,) or B × N object tracks — with the state's conv
         (*, d_conv - 1, d_inner) and ssm (*, d_state, d_inner); no reshapes, so the exported graph
         carries no shape arithmetic."""
+        if self._fused_inference_ok(x):  # eager inference: the scan's two fused passes over one token
+            lead = x.shape[:-1]
+            y, st = self._scan_inference(x.reshape(-1, 1, self.d_model), MambaState(
+                state.conv.reshape(-1, *state.conv.shape[-2:]), state.ssm.reshape(-1, *state.ssm.shape[-2:])), None)
+            return y.view(*lead, self.d_model), MambaState(st.conv.view(state.conv.shape), st.ssm.view(state.ssm.shape))
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (*, d_inner) each
         window = torch.cat([state.conv, u.unsqueeze(-2)], dim=-2)  # (*, d_conv, d_inner)
         u = (window * self.conv1d.weight[:, 0, :].t()).sum(-2)  # (*, d_inner)

@@ -4,7 +4,11 @@
     y_t = Σ_n C_t[n] h_t[n]                                          y (d_inner,)
 
 ``keep`` (B, L) multiplies the carried state before step t (0 = an episode starts at t, the
-rollout replay's reset); without it every keep is 1. The D skip and the z gate stay in PyTorch.
+rollout replay's reset); without it every keep is 1. The D skip and the z gate stay in PyTorch
+for training; inference (nothing to differentiate) has two forward-only passes that take in the
+rest of Mamba's elementwise work: ``conv_silu`` (depthwise causal conv + SiLU) and ``mamba_inner``
+(softplus(Δ) + the recurrence + D skip + SiLU(z) gate), used by ``Mamba.scan`` / ``Mamba.step``
+under ``torch.no_grad()`` (docs/training.md, *Throughput*).
 
 *Why*: in eager PyTorch every token of the scan is ~6 ops over a (B, d_state, d_inner) tensor, and
 their autograd graph is as many again — ~70 % of a quickstart training step (docs/training.md).
@@ -13,8 +17,8 @@ one sequence at a time (a few hundred KB) instead of storing them.
 
 The C source below is compiled on first use with the system C compiler into
 ``$GMN_KERNEL_CACHE`` (default ``~/.cache/gmn/kernels``; no torch headers, < 1 s) and called via
-ctypes, which releases the GIL, so the batch is split across ``torch.get_num_threads()`` Python
-threads. Without a compiler, or with ``GMN_FUSED_SCAN=0``, ``available()`` is False and
+ctypes, which releases the GIL; the batch is split across ``torch.get_num_threads()`` threads of
+torch's own OpenMP team when torch runs on libgomp (``_build``), else of a Python thread pool. Without a compiler, or with ``GMN_FUSED_SCAN=0``, ``available()`` is False and
 ``Mamba`` keeps its PyTorch reference loop (the test oracle either way). No ``-ffast-math``: it
 would switch the whole process to flush-to-zero; ``exp`` is a vectorisable polynomial instead
 (relative error < 2e-7 on the range the scan sees, Δ·A ≤ 0), and ``-fno-trapping-math`` lets the
@@ -42,6 +46,7 @@ _SOURCE = r"""
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
 
 /* exp(x) for x <= 0 (Cody-Waite reduction + degree-6 polynomial); branch- and call-free, so the
    loops below vectorise. */
@@ -60,6 +65,39 @@ static inline float exp_neg(float x) {
     union { int32_t i; float f; } s;
     s.i = ((int32_t)n + 127) << 23; /* 2^n */
     return p * s.f;
+}
+
+/* exp(x) for any float x: exp_neg's algorithm, clamped to [-87, 88] (exp(88) is finite). */
+static inline float exp_any(float x) {
+    x = x > 88.0f ? 88.0f : x;
+    x = x < -87.0f ? -87.0f : x;
+    const float big = 12582912.0f;
+    float n = (x * 1.44269504088896341f + big) - big;
+    float r = x - n * 0.693145751953125f - n * 1.428606765330187045e-06f;
+    float p = 1.0f / 720.0f;
+    p = p * r + 1.0f / 120.0f;
+    p = p * r + 1.0f / 24.0f;
+    p = p * r + 1.0f / 6.0f;
+    p = p * r + 0.5f;
+    p = p * r + 1.0f;
+    p = p * r + 1.0f;
+    union { int32_t i; float f; } s;
+    s.i = ((int32_t)n + 127) << 23;
+    return p * s.f;
+}
+
+/* log(1 + e) for 0 <= e <= 1: 2 atanh(s), s = e / (2 + e) <= 1/3 (no rounding of 1 + e), the
+   series to s^13 (truncation < 1e-8). */
+static inline float log1p_unit(float e) {
+    const float s = e / (2.0f + e), s2 = s * s;
+    float p = 2.0f / 13.0f;
+    p = p * s2 + 2.0f / 11.0f;
+    p = p * s2 + 2.0f / 9.0f;
+    p = p * s2 + 2.0f / 7.0f;
+    p = p * s2 + 2.0f / 5.0f;
+    p = p * s2 + 2.0f / 3.0f;
+    p = p * s2 + 2.0f;
+    return s * p;
 }
 
 /* One token of one sequence: h = k * exp(dt A) * h_prev + dt u B (h may alias h_prev), y = sum_n C[n] h[n]. */
@@ -94,6 +132,73 @@ void gmn_scan_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
         }
         memcpy(hT + b * S * D, h, sizeof(float) * S * D);
     }
+    free(h);
+}
+
+/* Depthwise causal conv + SiLU of sequences [b0, b1) (inference). x (B, L, ldx): the conv inputs
+   are its first D channels; prev (B, K-1, D) the K-1 inputs before token 0, oldest first, or NULL
+   (zeros: a sequence start); wT (K, D); bias (D) or NULL. Writes out (B, L, D) =
+   SiLU(sum_k wT[k] x_{t-K+1+k} + bias), the products summed in Mamba._causal_conv's order. */
+void gmn_conv_silu_fwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
+                       const float *prev, const float *wT, const float *bias, float *out) {
+    for (int64_t b = b0; b < b1; ++b) {
+        for (int64_t t = 0; t < L; ++t) {
+            float *o = out + (b * L + t) * D;
+            memset(o, 0, sizeof(float) * D);
+            for (int64_t k = 0; k < K; ++k) {
+                const int64_t j = t - (K - 1) + k;
+                const float *src;
+                if (j >= 0) src = x + (b * L + j) * ldx;
+                else if (prev) src = prev + (b * (K - 1) + (K - 1) + j) * D;
+                else continue;
+                const float *wk = wT + k * D;
+                #pragma omp simd
+                for (int64_t d = 0; d < D; ++d) o[d] += src[d] * wk[d];
+            }
+            if (bias) {
+                #pragma omp simd
+                for (int64_t d = 0; d < D; ++d) o[d] += bias[d];
+            }
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) o[d] = o[d] / (1.0f + exp_any(-o[d]));
+        }
+    }
+}
+
+/* Mamba's inner forward of sequences [b0, b1) (inference): per token, dt = softplus(dtr + dtb) * valid
+   (torch's threshold 20), the recurrence as gmn_scan_fwd, then y = (sum_n C h + Dsk u) * SiLU(z).
+   u, dtr (B, L, D); dtb, Dsk (D); valid (B, L) or NULL; z (B, L, ldz) (its first D channels);
+   h0 (B, S, D) or NULL. Writes y (B, L, D) and hT (B, S, D). */
+void gmn_inner_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
+                   const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
+                   const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
+                   const float *h0, float *y, float *hT) {
+    float *h = (float *)malloc(sizeof(float) * S * D);
+    float *dt = (float *)malloc(sizeof(float) * D);
+    float *ys = (float *)malloc(sizeof(float) * D);
+    for (int64_t b = b0; b < b1; ++b) {
+        if (h0) memcpy(h, h0 + b * S * D, sizeof(float) * S * D);
+        else memset(h, 0, sizeof(float) * S * D);
+        for (int64_t t = 0; t < L; ++t) {
+            const int64_t bt = b * L + t;
+            const float v = valid ? valid[bt] : 1.0f;
+            const float *ut = u + bt * D, *rt = dtr + bt * D, *zt = z + bt * ldz;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) {
+                const float a = rt[d] + dtb[d];
+                const float m = a > 0.0f ? a : 0.0f;
+                const float sp = a > 20.0f ? a : m + log1p_unit(exp_neg(-fabsf(a)));
+                dt[d] = sp * v;
+            }
+            advance(S, D, 1.0f, ut, dt, At, Bm + bt * S, Cm + bt * S, h, h, ys);
+            float *yo = y + bt * D;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) yo[d] = (ys[d] + ut[d] * Dsk[d]) * (zt[d] / (1.0f + exp_any(-zt[d])));
+        }
+        memcpy(hT + b * S * D, h, sizeof(float) * S * D);
+    }
+    free(ys);
+    free(dt);
     free(h);
 }
 
@@ -151,6 +256,44 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     free(dh);
     free(hs);
 }
+
+#ifdef _OPENMP
+#include <omp.h>
+/* The same kernels over [0, B) on the caller's OpenMP team of nt threads (torch's own libgomp: see
+   the Python side), sequences split as the Python thread path splits them: thread i of n takes
+   [B i / n, B (i + 1) / n), so results are bitwise those of that path. */
+#define GMN_TEAM(nt, B, call) \
+    _Pragma("omp parallel num_threads(nt)") \
+    { const int64_t i_ = omp_get_thread_num(), n_ = omp_get_num_threads(); \
+      const int64_t b0 = (B) * i_ / n_, b1 = (B) * (i_ + 1) / n_; (void)b0; (void)b1; call; }
+
+void gmn_scan_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
+                      const float *u, const float *dt, const float *At, const float *Bm, const float *Cm,
+                      const float *h0, const float *keep, float *y, float *hT) {
+    GMN_TEAM(nt, B, gmn_scan_fwd(b0, b1, L, S, D, u, dt, At, Bm, Cm, h0, keep, y, hT))
+}
+
+/* dAt: nt accumulators of (S, D), thread i adds into the i-th. */
+void gmn_scan_bwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
+                      const float *u, const float *dt, const float *At, const float *Bm, const float *Cm,
+                      const float *h0, const float *keep, const float *dy, const float *dhT,
+                      float *du, float *ddt, float *dAt, float *dB, float *dC, float *dh0) {
+    GMN_TEAM(nt, B, gmn_scan_bwd(b0, b1, L, S, D, u, dt, At, Bm, Cm, h0, keep, dy, dhT, du, ddt,
+                                 dAt + i_ * S * D, dB, dC, dh0))
+}
+
+void gmn_conv_silu_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
+                           const float *prev, const float *wT, const float *bias, float *out) {
+    GMN_TEAM(nt, B, gmn_conv_silu_fwd(b0, b1, L, D, K, x, ldx, prev, wT, bias, out))
+}
+
+void gmn_inner_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
+                       const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
+                       const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
+                       const float *h0, float *y, float *hT) {
+    GMN_TEAM(nt, B, gmn_inner_fwd(b0, b1, L, S, D, u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, ldz, h0, y, hT))
+}
+#endif
 """
 
 # -fno-trapping-math: without it gcc keeps exp_neg's clamp as a branch and no loop vectorises (gcc 12,
@@ -159,6 +302,7 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
 _FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fopenmp-simd", "-fno-math-errno",
           "-fno-trapping-math", "-shared", "-fPIC"]
 _lib: Optional[ctypes.CDLL] = None
+_omp = False  # the library runs its kernels on torch's OpenMP team (``_build``)
 _lib_error: Optional[str] = None
 _lock = threading.Lock()
 _pool: Optional[ThreadPoolExecutor] = None
@@ -168,14 +312,48 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("GMN_KERNEL_CACHE", Path.home() / ".cache" / "gmn" / "kernels"))
 
 
-def _build() -> ctypes.CDLL:
-    """Compile (once per source, flags and CPU) and load the shared library."""
+def _openmp_runtimes() -> set[str]:
+    """Paths of the OpenMP runtimes mapped into this process (Linux; empty elsewhere)."""
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return set()
+    names = ("libgomp", "libiomp", "libomp")
+    return {line.split()[-1] for line in maps if any(Path(line.split()[-1]).name.startswith(n) for n in names)}
+
+
+def _build(flags: Optional[list[str]] = None) -> ctypes.CDLL:
+    """Compile (once per source, flags and CPU) and load the shared library.
+
+    With ``flags`` None: ``_FLAGS``, plus ``-fopenmp`` when torch itself runs on a libgomp — the
+    library's NEEDED libgomp.so.1 then resolves to torch's already loaded copy, so the kernels run
+    on torch's own OpenMP threads. *Why*: called from Python threads right after a torch op, the
+    kernels competed for the 2 cores with torch's OpenMP workers, which spin-wait after each
+    parallel region; one team instead of two made a window-rescan Mamba layer 14.7 → 12.5 ms
+    (docs/training.md, *Throughput*). If loading would map a second OpenMP runtime, or the build
+    with ``-fopenmp`` fails, the library is used through Python threads (``_omp`` False)."""
+    global _omp
+    if flags is not None:
+        return _compile_and_load(flags)
+    before = _openmp_runtimes()
+    wants_omp = any(Path(r).name.startswith("libgomp") for r in before)
+    try:
+        lib = _compile_and_load(_FLAGS + (["-fopenmp"] if wants_omp else []))
+    except (OSError, subprocess.CalledProcessError):
+        if not wants_omp:
+            raise
+        wants_omp, lib = False, _compile_and_load(_FLAGS)
+    _omp = wants_omp and hasattr(lib, "gmn_scan_fwd_omp") and _openmp_runtimes() == before
+    return lib
+
+
+def _compile_and_load(flags: list[str]) -> ctypes.CDLL:
     cpu = platform.processor() or platform.machine()
     try:
         cpu += next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags"))
     except (OSError, StopIteration):
         pass
-    key = hashlib.sha256("\n".join([_SOURCE, " ".join(_FLAGS), cpu]).encode()).hexdigest()[:16]
+    key = hashlib.sha256("\n".join([_SOURCE, " ".join(flags), cpu]).encode()).hexdigest()[:16]
     path = _cache_dir() / f"gmn_scan_{key}.so"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -183,13 +361,20 @@ def _build() -> ctypes.CDLL:
         with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
             src, out = Path(tmp) / "scan.c", Path(tmp) / "scan.so"
             src.write_text(_SOURCE)
-            subprocess.run([compiler, *_FLAGS, str(src), "-o", str(out)], check=True, capture_output=True, text=True)
+            subprocess.run([compiler, *flags, str(src), "-o", str(out)], check=True, capture_output=True, text=True)
             os.replace(out, path)  # atomic: concurrent builders each rename a complete file
     lib = ctypes.CDLL(str(path))
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     lib.gmn_scan_fwd.argtypes = [i64] * 5 + [ptr] * 9
     lib.gmn_scan_bwd.argtypes = [i64] * 5 + [ptr] * 15
+    lib.gmn_conv_silu_fwd.argtypes = [i64] * 5 + [ptr, i64, ptr, ptr, ptr, ptr]
+    lib.gmn_inner_fwd.argtypes = [i64] * 5 + [ptr] * 9 + [i64] + [ptr] * 3
     lib.gmn_scan_fwd.restype = lib.gmn_scan_bwd.restype = None
+    lib.gmn_conv_silu_fwd.restype = lib.gmn_inner_fwd.restype = None
+    for name in ("gmn_scan_fwd", "gmn_scan_bwd", "gmn_conv_silu_fwd", "gmn_inner_fwd"):
+        if hasattr(lib, name + "_omp"):  # the same arguments after (threads, batch) instead of (b0, b1)
+            fn = getattr(lib, name + "_omp")
+            fn.argtypes, fn.restype = getattr(lib, name).argtypes, None
     return lib
 
 
@@ -215,10 +400,19 @@ def _ptr(t: Optional[Tensor]):
     return None if t is None else t.data_ptr()
 
 
-def _run(fn, batch: int, args_of) -> None:
-    """Call ``fn(b0, b1, ...)`` over [0, batch) split across torch's thread count."""
+def _run(name: str, batch: int, args, thread_arg=None) -> None:
+    """Run kernel ``name`` over [0, batch) split across torch's thread count: on torch's OpenMP team
+    when the library has it (``_omp``), else on Python threads. ``thread_arg(i)`` (optional): thread
+    i's value for the ``_BWD_DA`` placeholder in args (the backward's dA accumulator; the OpenMP
+    kernel gets thread 0's and offsets it itself)."""
     global _pool
     n = max(1, min(torch.get_num_threads(), batch))
+    if _omp:
+        extra = () if thread_arg is None else (thread_arg(0),)
+        getattr(_lib, name + "_omp")(n, batch, *_with_extra(args, extra))
+        return
+    fn = getattr(_lib, name)
+    args_of = (lambda i: args) if thread_arg is None else (lambda i: _with_extra(args, (thread_arg(i),)))
     if n == 1:
         fn(0, batch, *args_of(0))
         return
@@ -232,6 +426,16 @@ def _run(fn, batch: int, args_of) -> None:
         f.result()
 
 
+_BWD_DA = object()  # placeholder for the per-thread dA pointer in gmn_scan_bwd's arguments
+
+
+def _with_extra(args: tuple, extra: tuple) -> tuple:
+    """args with the placeholder ``_BWD_DA`` replaced by extra's one value (args unchanged if none)."""
+    if not extra:
+        return args
+    return tuple(extra[0] if a is _BWD_DA else a for a in args)
+
+
 class _SelectiveScan(torch.autograd.Function):
     @staticmethod
     def forward(ctx, u, dt, At, Bm, Cm, h0, keep):
@@ -240,7 +444,7 @@ class _SelectiveScan(torch.autograd.Function):
         y = u.new_empty(batch, length, d)
         hT = u.new_empty(batch, s, d)
         args = (length, s, d, _ptr(u), _ptr(dt), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(h0), _ptr(keep), _ptr(y), _ptr(hT))
-        _run(_lib.gmn_scan_fwd, batch, lambda i: args)
+        _run("gmn_scan_fwd", batch, args)
         ctx.save_for_backward(u, dt, At, Bm, Cm, h0, keep)
         return y, hT
 
@@ -257,8 +461,8 @@ class _SelectiveScan(torch.autograd.Function):
         n = max(1, min(torch.get_num_threads(), batch))
         dA = At.new_zeros(n, s, d)  # one accumulator per thread, summed below
         args = (length, s, d, _ptr(u), _ptr(dt), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(h0), _ptr(keep), _ptr(dy),
-                _ptr(dhT), _ptr(du), _ptr(ddt))
-        _run(_lib.gmn_scan_bwd, batch, lambda i: (*args, dA[i].data_ptr(), _ptr(dB), _ptr(dC), _ptr(dh0)))
+                _ptr(dhT), _ptr(du), _ptr(ddt), _BWD_DA, _ptr(dB), _ptr(dC), _ptr(dh0))
+        _run("gmn_scan_bwd", batch, args, lambda i: dA[i].data_ptr())
         return du, ddt, dA.sum(0), dB, dC, dh0, None
 
 
@@ -276,3 +480,51 @@ def selective_scan(u: Tensor, dt: Tensor, At: Tensor, Bm: Tensor, Cm: Tensor, h0
     h0 = None if h0 is None else h0.contiguous()
     keep = None if keep is None else keep.detach().contiguous()
     return _SelectiveScan.apply(*c, h0, keep)
+
+
+def _inference_ok(tensors) -> None:
+    if any(x.dtype != torch.float32 or x.device.type != "cpu" for x in tensors):
+        raise ValueError("fused Mamba inference: expected float32 CPU tensors")
+    if torch.is_grad_enabled() and any(x.requires_grad for x in tensors):
+        raise ValueError("fused Mamba inference: no backward; call it under torch.no_grad() or on tensors without grad")
+
+
+def conv_silu(xz: Tensor, d_inner: int, prev: Optional[Tensor], wT: Tensor, bias: Optional[Tensor]) -> Tensor:
+    """SiLU(depthwise causal conv) of the first ``d_inner`` channels of xz (B, L, C ≥ d_inner) —
+    Mamba's conv inputs, the in-projection's u half — continuing from prev (B, d_conv - 1, d_inner)
+    (None: a sequence start, zero padding); wT (d_conv, d_inner); bias (d_inner) or None.
+    Returns (B, L, d_inner). Inference only (no backward). Call only when ``available()``."""
+    batch, length, width = xz.shape
+    k = wT.shape[0]
+    _inference_ok([xz, wT] + [t for t in (prev, bias) if t is not None])
+    xz, wT = xz.contiguous(), wT.contiguous()
+    prev = None if prev is None else prev.contiguous()
+    bias = None if bias is None else bias.contiguous()
+    out = xz.new_empty(batch, length, d_inner)
+    args = (length, d_inner, k, _ptr(xz), width, _ptr(prev), _ptr(wT), _ptr(bias), _ptr(out))
+    _run("gmn_conv_silu_fwd", batch, args)
+    return out
+
+
+def mamba_inner(u: Tensor, dtr: Tensor, dt_bias: Tensor, valid: Optional[Tensor], At: Tensor, Bm: Tensor,
+                Cm: Tensor, D: Tensor, xz: Tensor, h0: Optional[Tensor]) -> tuple[Tensor, Tensor]:
+    """Mamba's inner forward after the conv, fused: Δ = softplus(dtr + dt_bias)·valid, the recurrence
+    of ``selective_scan`` from h0, then (y + D u)·SiLU(z) with z the second half of xz (B, L, 2·d_inner).
+    u, dtr (B, L, d_inner); valid (B, L) or None; At (d_state, d_inner); Bm, Cm (B, L, d_state);
+    h0 (B, d_state, d_inner) or None. Returns (y (B, L, d_inner), final state (B, d_state, d_inner)).
+    Inference only (no backward). Call only when ``available()``."""
+    batch, length, d = u.shape
+    s = At.shape[0]
+    if xz.shape[-1] != 2 * d:
+        raise ValueError(f"mamba_inner: xz has {xz.shape[-1]} channels, expected 2 * d_inner = {2 * d}")
+    _inference_ok([u, dtr, dt_bias, At, Bm, Cm, D, xz] + [t for t in (valid, h0) if t is not None])
+    u, dtr, dt_bias, At, Bm, Cm, D, xz = (t.contiguous() for t in (u, dtr, dt_bias, At, Bm, Cm, D, xz))
+    valid = None if valid is None else valid.to(torch.float32).contiguous()
+    h0 = None if h0 is None else h0.contiguous()
+    y = u.new_empty(batch, length, d)
+    hT = u.new_empty(batch, s, d)
+    z = xz.data_ptr() + d * xz.element_size()  # the z half of each token's row
+    args = (length, s, d, _ptr(u), _ptr(dtr), _ptr(dt_bias), _ptr(valid), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(D),
+            z, 2 * d, _ptr(h0), _ptr(y), _ptr(hT))
+    _run("gmn_inner_fwd", batch, args)
+    return y, hT

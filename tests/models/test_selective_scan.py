@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from gmn.models import selective_scan as fused
-from gmn.models.mamba import Mamba
+from gmn.models.mamba import Mamba, MambaState
 
 pytestmark = pytest.mark.skipif(not fused.available(), reason="no C compiler for the fused scan")
 
@@ -137,7 +137,101 @@ def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
                             capture_output=True, text=True, check=True).stderr
     lines = fused._SOURCE.splitlines()
     simd_loops = [i + 2 for i, line in enumerate(lines) if "#pragma omp simd" in line]  # 1-based line after it
-    assert len(simd_loops) == 2
+    assert len(simd_loops) == 7  # scan fwd, scan bwd, conv + SiLU (3), inner (2)
     vectorised = {int(m) for m in re.findall(r"scan\.c:(\d+):\d+: optimized: loop vectorized", report)}
     for n in simd_loops:  # gcc names the loop's line or its body's first line
         assert vectorised & {n, n + 1}, (n, report)
+
+
+@pytest.mark.parametrize("length", [1, 2, 35])
+@pytest.mark.parametrize("with_state,with_valid", [(False, False), (False, True), (True, False), (True, True)])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fused_inference_scan_equals_the_pytorch_path(length, with_state, with_valid, threads):
+    """Mamba.scan under no_grad (conv + SiLU and softplus + scan + D + gate fused) == the autograd
+    path, to float rounding; Δ biases reach both sides of softplus' threshold (20) and its tail."""
+    torch.manual_seed(length * 10 + 2 * with_state + with_valid)
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        m = Mamba(32, d_state=8)
+        with torch.no_grad():
+            m.D.normal_()
+            m.conv1d.bias.normal_()
+            m.dt_proj.bias[:8] = 25.0
+            m.dt_proj.bias[8:16] = -30.0
+        x = torch.randn(3, length, 32) * 3
+        valid = (torch.rand(3, length) > 0.3).float() if with_valid else None
+        state = MambaState(torch.randn(3, 3, 64), torch.randn(3, 8, 64)) if with_state else None
+        calls = []
+        real = fused.mamba_inner
+        fused.mamba_inner = lambda *a: calls.append(1) or real(*a)
+        try:
+            with torch.no_grad():
+                y, st = m.scan(x, state, valid)
+        finally:
+            fused.mamba_inner = real
+        assert calls, "the fused inference path was not taken under no_grad"
+        y_ref, st_ref = m.scan(x.requires_grad_(), state, valid)  # autograd: the PyTorch path
+        torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(st.ssm, st_ref.ssm, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(st.conv, st_ref.conv, atol=0, rtol=0)
+    finally:
+        torch.set_num_threads(old)
+
+
+def test_fused_inference_step_equals_the_pytorch_step_on_tracks():
+    torch.manual_seed(3)
+    m = Mamba(16, d_state=4)
+    with torch.no_grad():
+        m.D.normal_()
+    x = torch.randn(2, 5, 16)  # (B, N) tracks
+    state = MambaState(torch.randn(2, 5, 3, 32), torch.randn(2, 5, 4, 32))
+    with torch.no_grad():
+        y, st = m.step(x, state)
+    y_ref, st_ref = m.step(x.requires_grad_(), state)
+    assert st.conv.shape == state.conv.shape and st.ssm.shape == state.ssm.shape
+    torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(st.ssm, st_ref.ssm, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(st.conv, st_ref.conv, atol=0, rtol=0)
+
+
+def test_fused_inference_refuses_what_needs_a_gradient():
+    u = torch.randn(1, 2, 4, requires_grad=True)
+    with pytest.raises(ValueError, match="no backward"):
+        fused.conv_silu(torch.cat([u, u], -1), 4, None, torch.randn(4, 4), None)
+    with pytest.raises(ValueError, match="2 \\* d_inner"):
+        with torch.no_grad():
+            fused.mamba_inner(u, u, torch.zeros(4), None, -torch.ones(2, 4), torch.ones(1, 2, 2), torch.ones(1, 2, 2),
+                              torch.ones(4), torch.ones(1, 2, 6), None)
+
+
+def test_the_openmp_team_and_python_threads_agree_bitwise():
+    """With torch on libgomp the kernels run on torch's OpenMP team, without a second runtime;
+    they split the batch as the Python-thread path does, so values and gradients are bitwise equal."""
+    runtimes = fused._openmp_runtimes()
+    if not any("libgomp" in r for r in runtimes):
+        pytest.skip("torch does not run on libgomp here")
+    assert fused._omp and len(runtimes) == 1, runtimes
+    torch.manual_seed(0)
+    old = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        u = torch.randn(5, 9, 33, requires_grad=True)
+        dt = (torch.rand(5, 9, 33) * 0.5).requires_grad_()
+        At = (-torch.rand(4, 33) * 5).requires_grad_()
+        Bm, Cm = torch.randn(5, 9, 4, requires_grad=True), torch.randn(5, 9, 4, requires_grad=True)
+        results = []
+        for omp in (True, False):
+            fused._omp = omp
+            y, h = fused.selective_scan(u, dt, At, Bm, Cm)
+            grads = torch.autograd.grad((y * y).sum() + h.sum(), [u, dt, At, Bm, Cm])
+            with torch.no_grad():
+                xz = torch.randn(5, 9, 66, generator=torch.Generator().manual_seed(1))
+                c = fused.conv_silu(xz, 33, None, torch.randn(4, 33, generator=torch.Generator().manual_seed(2)), None)
+                yi, hi = fused.mamba_inner(u, dt, torch.zeros(33), None, At, Bm, Cm, torch.ones(33), xz, None)
+            results.append([y, h, *grads, c, yi, hi])
+        for a, b in zip(*results):
+            assert torch.equal(a, b)
+    finally:
+        fused._omp = True
+        torch.set_num_threads(old)
