@@ -48,8 +48,8 @@ _SOURCE = r"""
 #include <string.h>
 #include <math.h>
 
-/* exp(x) for x <= 0 (Cody-Waite reduction + degree-6 polynomial); branch- and call-free, so the
-   loops below vectorise. */
+/* exp(x) for x <= 88 (Cody-Waite reduction + degree-6 polynomial), clamped at -87; branch- and
+   call-free, so the loops below vectorise. The scan calls it with x <= 0. */
 static inline float exp_neg(float x) {
     x = x < -87.0f ? -87.0f : x;
     const float big = 12582912.0f; /* 1.5 * 2^23: adding it rounds to the nearest integer */
@@ -67,23 +67,10 @@ static inline float exp_neg(float x) {
     return p * s.f;
 }
 
-/* exp(x) for any float x: exp_neg's algorithm, clamped to [-87, 88] (exp(88) is finite). */
+/* exp(x) for any float x: exp_neg's reduction and polynomial hold for x > 0 too; clamped at 88
+   (exp(88) is finite). */
 static inline float exp_any(float x) {
-    x = x > 88.0f ? 88.0f : x;
-    x = x < -87.0f ? -87.0f : x;
-    const float big = 12582912.0f;
-    float n = (x * 1.44269504088896341f + big) - big;
-    float r = x - n * 0.693145751953125f - n * 1.428606765330187045e-06f;
-    float p = 1.0f / 720.0f;
-    p = p * r + 1.0f / 120.0f;
-    p = p * r + 1.0f / 24.0f;
-    p = p * r + 1.0f / 6.0f;
-    p = p * r + 0.5f;
-    p = p * r + 1.0f;
-    p = p * r + 1.0f;
-    union { int32_t i; float f; } s;
-    s.i = ((int32_t)n + 127) << 23;
-    return p * s.f;
+    return exp_neg(x > 88.0f ? 88.0f : x);
 }
 
 /* log(1 + e) for 0 <= e <= 1: 2 atanh(s), s = e / (2 + e) <= 1/3 (no rounding of 1 + e), the
