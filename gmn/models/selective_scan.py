@@ -87,6 +87,12 @@ static inline float log1p_unit(float e) {
     return s * p;
 }
 
+/* h = sequence b's initial state: h0[b], or zeros when h0 is NULL. */
+static inline void load_state(float *h, const float *h0, int64_t b, int64_t S, int64_t D) {
+    if (h0) memcpy(h, h0 + b * S * D, sizeof(float) * S * D);
+    else memset(h, 0, sizeof(float) * S * D);
+}
+
 /* One token of one sequence: h = k * exp(dt A) * h_prev + dt u B (h may alias h_prev), y = sum_n C[n] h[n]. */
 static inline void advance(int64_t S, int64_t D, float k, const float *ut, const float *dtt, const float *At,
                            const float *Bt, const float *Ct, const float *hp, float *h, float *yt) {
@@ -111,8 +117,7 @@ void gmn_scan_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
                   const float *h0, const float *keep, float *y, float *hT) {
     float *h = (float *)malloc(sizeof(float) * S * D);
     for (int64_t b = b0; b < b1; ++b) {
-        if (h0) memcpy(h, h0 + b * S * D, sizeof(float) * S * D);
-        else memset(h, 0, sizeof(float) * S * D);
+        load_state(h, h0, b, S, D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
             advance(S, D, keep ? keep[bt] : 1.0f, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S, h, h, y + bt * D);
@@ -164,8 +169,7 @@ void gmn_inner_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     float *dt = (float *)malloc(sizeof(float) * D);
     float *ys = (float *)malloc(sizeof(float) * D);
     for (int64_t b = b0; b < b1; ++b) {
-        if (h0) memcpy(h, h0 + b * S * D, sizeof(float) * S * D);
-        else memset(h, 0, sizeof(float) * S * D);
+        load_state(h, h0, b, S, D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
             const float v = valid ? valid[bt] : 1.0f;
@@ -200,8 +204,7 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     float *dh = (float *)malloc(sizeof(float) * S * D);
     float *y_unused = (float *)malloc(sizeof(float) * D);
     for (int64_t b = b0; b < b1; ++b) {
-        if (h0) memcpy(hs, h0 + b * S * D, sizeof(float) * S * D);
-        else memset(hs, 0, sizeof(float) * S * D);
+        load_state(hs, h0, b, S, D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
             advance(S, D, keep ? keep[bt] : 1.0f, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S,
