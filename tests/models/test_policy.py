@@ -309,3 +309,35 @@ def test_view_change_sees_a_blocked_move(embeddings):
     torch.testing.assert_close(s1.prev_view, a["resnet"].mean(1).flatten(1))
     assert float(first) == pytest.approx(1.0, abs=1e-5) and float(same) == 0.0 and 0.0 < float(other) <= 1.0
     assert not torch.allclose(fresh_logits, repeat_logits)
+
+
+@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "reversed"])
+@pytest.mark.parametrize("batch", [1, 2])
+def test_fused_inference_step_loop_equals_the_pytorch_path(embeddings, variant, batch, monkeypatch):
+    """The eager step under no_grad (Mamba's fused inference passes) == the same steps with autograd
+    on (the PyTorch path), over a rollout that wraps the FIFO and resets rows mid-way."""
+    from gmn.models import selective_scan as fused
+
+    if not fused.available():
+        pytest.skip("no C compiler for the fused kernels")
+    calls = []
+    real = fused.mamba_inner
+    monkeypatch.setattr(fused, "mamba_inner", lambda *a: calls.append(1) or real(*a))
+    policy = make_policy(embeddings, **VARIANTS[variant])
+    length = 8
+    obs, actions, dones = _rollout_inputs(length, batch)
+    states = {"fused": policy.initial_state(batch), "pytorch": policy.initial_state(batch)}
+    for t in range(length):
+        o = {k: v[t] for k, v in obs.items()}
+        out = {}
+        for path in states:
+            s = states[path].reset(dones[t])
+            with torch.set_grad_enabled(path == "pytorch"):
+                logits, value, s = policy.step(o, s)
+            out[path] = (logits, value, s)
+            states[path] = s.with_action(actions[t])
+        torch.testing.assert_close(out["fused"][0], out["pytorch"][0].detach(), atol=2e-5, rtol=1e-4)
+        torch.testing.assert_close(out["fused"][1], out["pytorch"][1].detach(), atol=2e-5, rtol=1e-4)
+        for name, x, y in zip(FIELDS, out["fused"][2], out["pytorch"][2]):
+            torch.testing.assert_close(x, y.detach(), atol=2e-5, rtol=1e-4, msg=lambda m: f"{name}: {m}")
+    assert calls, "the fused inference path was not taken"
