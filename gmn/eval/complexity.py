@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import platform
+import statistics
 import time
 import weakref
 from dataclasses import replace
@@ -97,49 +98,80 @@ def device_name(device: torch.device) -> str:
     return f"CPU {cpu}, {torch.get_num_threads()} threads"
 
 
-def measure_variant(config: ModelConfig, device: torch.device, steps: int = 30, warmup: int = 5) -> dict:
-    """Params, FLOPs per step, peak memory (bytes) and steps/s of one configured policy."""
-    from gmn.models.build import build_policy
-    from gmn.models.info import count_parameters, steady_state, step_flops
+class _Variant:
+    """One configured policy in the steady state, stepped at batch 1 (``measure_variants``)."""
 
-    policy = build_policy(config).eval()
-    params = count_parameters(policy)
-    flops = step_flops(policy)  # on CPU: FLOPs do not depend on the device
-    policy = policy.to(device)
-    obs, state = steady_state(policy)
-    obs = {k: v.to(device) for k, v in obs.items()}
-    state = type(state)(*[t.to(device) for t in state])
-    action = torch.zeros(1, dtype=torch.long, device=device)
+    def __init__(self, config: ModelConfig, device: torch.device):
+        from gmn.models.build import build_policy
+        from gmn.models.info import count_parameters, steady_state, step_flops
 
-    def run(n: int, s):
+        self.config, self.device = config, device
+        policy = build_policy(config).eval()
+        self.params = count_parameters(policy)["trainable"]
+        self.flops = step_flops(policy)  # on CPU: FLOPs do not depend on the device
+        self.policy = policy.to(device)
+        obs, state = steady_state(policy)
+        self.obs = {k: v.to(device) for k, v in obs.items()}
+        self.state = type(state)(*[t.to(device) for t in state])
+        self.action = torch.zeros(1, dtype=torch.long, device=device)
+
+    def run(self, n: int) -> None:
+        s = self.state
         for _ in range(n):
-            _, _, s = policy.step(obs, s)
-            s = s.with_action(action)
-        return s
+            _, _, s = self.policy.step(self.obs, s)
+            s = s.with_action(self.action)
+        self.state = s
 
-    static = _tensors(list(policy.parameters()) + list(policy.buffers())) + _tensors(obs)
-    with torch.no_grad():
-        s = run(warmup, state)
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-            torch.cuda.reset_peak_memory_stats(device)
+    def timed(self, n: int) -> float:
+        """Seconds for n steps."""
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
         t0 = time.perf_counter()
-        s = run(steps, s)
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        dt = time.perf_counter() - t0
-        if device.type == "cuda":
-            peak = torch.cuda.max_memory_allocated(device)
-            method = "torch.cuda.max_memory_allocated"
-        else:
-            tracker = LiveTensorBytes(static + _tensors(s))
-            with tracker:
-                run(2, s)  # two steps: the second frees the first's outputs, as in an episode
-            peak = _nbytes(static) + _nbytes(_tensors(s)) + tracker.peak
-            method = "weights + inputs + state + peak live activations (dispatch-mode tracking)"
-    return {"sequence_model": config.sequence_model, "memory_mode": config.memory_mode, "T": config.memory_length,
-            "num_nodes": policy.num_nodes, "params": params["trainable"], "flops": flops, "peak_bytes": int(peak),
-            "memory_method": method, "steps_per_s": steps / dt, "steps": steps}
+        self.run(n)
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        return time.perf_counter() - t0
+
+    def peak_memory(self) -> tuple[int, str]:
+        """Peak bytes over two steps (the second frees the first's outputs, as in an episode)."""
+        if self.device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(self.device)
+            self.run(2)
+            return torch.cuda.max_memory_allocated(self.device), "torch.cuda.max_memory_allocated"
+        static = _tensors(list(self.policy.parameters()) + list(self.policy.buffers())) + _tensors(self.obs)
+        tracker = LiveTensorBytes(static + _tensors(self.state))
+        with tracker:
+            self.run(2)
+        return (_nbytes(static) + _nbytes(_tensors(self.state)) + tracker.peak,
+                "weights + inputs + state + peak live activations (dispatch-mode tracking)")
+
+
+def measure_variants(configs: list[ModelConfig], device: torch.device, steps: int = 30, warmup: int = 5,
+                     rounds: int = 5) -> list[dict]:
+    """Params, FLOPs per step, peak memory (bytes) and steps/s of each configured policy.
+
+    The variants take ``rounds`` rounds of ``steps`` timed steps in turn (after ``warmup`` untimed
+    steps each), so a change of load hits them alike; steps/s is the median round's, with the
+    slowest and fastest rounds beside it. *Why*: timed one after another, the variants of one
+    table differed by ±20 % between runs on a shared 2-core host (docs/evaluation.md, *Complexity*)."""
+    variants = [_Variant(c, device) for c in configs]
+    with torch.no_grad():
+        for v in variants:
+            v.run(warmup)
+        times: list[list[float]] = [[] for _ in variants]
+        for _ in range(rounds):
+            for v, ts in zip(variants, times):
+                ts.append(v.timed(steps))
+        rows = []
+        for v, ts in zip(variants, times):
+            peak, method = v.peak_memory()
+            rate = sorted(steps / t for t in ts)
+            c = v.config
+            rows.append({"sequence_model": c.sequence_model, "memory_mode": c.memory_mode, "T": c.memory_length,
+                         "num_nodes": v.policy.num_nodes, "params": v.params, "flops": v.flops,
+                         "peak_bytes": int(peak), "memory_method": method, "steps_per_s": statistics.median(rate),
+                         "steps_per_s_min": rate[0], "steps_per_s_max": rate[-1], "steps": steps, "rounds": rounds})
+    return rows
 
 
 VARIANTS = {
@@ -150,11 +182,14 @@ VARIANTS = {
 
 
 def complexity_table(rows: list[dict], device: str) -> str:
-    lines = [f"Device: {device}. One policy step, batch 1, full memory; perception excluded.", "",
+    rounds = rows[0].get("rounds", 1) if rows else 1
+    timing = (f"steps/s: median of {rounds} interleaved rounds [slowest–fastest]" if rounds > 1 else "steps/s: one round")
+    lines = [f"Device: {device}. One policy step, batch 1, full memory; perception excluded; {timing}.", "",
              "| Method | Params (M) | GFLOPs / step | Peak memory (MB) | steps/s |", "|---|---|---|---|---|"]
     for r in rows:
+        spread = f" [{r['steps_per_s_min']:.1f}–{r['steps_per_s_max']:.1f}]" if r.get("rounds", 1) > 1 else ""
         lines.append(f"| {r['method']} | {r['params'] / 1e6:.2f} | {r['flops'] / 1e9:.3f} | "
-                     f"{r['peak_bytes'] / 2**20:.1f} | {r['steps_per_s']:.1f} |")
+                     f"{r['peak_bytes'] / 2**20:.1f} | {r['steps_per_s']:.1f}{spread} |")
     lines += ["", f"Memory: {rows[0]['memory_method']}." if rows else ""]
     return "\n".join(lines).rstrip() + "\n"
 
@@ -167,6 +202,7 @@ def complexity(
     warmup: int = 5,
     out: Optional[str] = None,
     stream: bool = True,
+    rounds: int = 5,
 ) -> list[dict]:
     """Print (and write) paper Table I for the Mamba model and the Transformer variant at the same T.
 
@@ -174,16 +210,18 @@ def complexity(
         config: a LightningCLI YAML (model.config) or a YAML of ModelConfig fields; its sizes are used.
         memory_length: T for both variants (paper: 35).
         device: 'cpu', 'cuda', 'cuda:1', ...; default: cuda when available, else cpu.
-        steps: timed steps per variant.
+        steps: timed steps per variant and round.
         warmup: untimed steps first.
+        rounds: timing rounds, the variants in turn; steps/s is the median round's (1: one round).
         out: folder for complexity.md / .csv / .json (None: print only).
         stream: also measure the Mamba model with stream memory (O(1) per step, beyond the paper).
     """
     from gmn.eval.run_results import to_csv
     from gmn.models.info import load_model_config
 
-    if steps < 1 or warmup < 0:
-        raise SystemExit(f"gmn complexity: steps must be >= 1 and warmup >= 0, got steps={steps}, warmup={warmup}")
+    if steps < 1 or warmup < 0 or rounds < 1:
+        raise SystemExit(f"gmn complexity: steps and rounds must be >= 1 and warmup >= 0, got steps={steps}, "
+                         f"warmup={warmup}, rounds={rounds}")
     try:
         base = load_model_config(config)
     except ValueError as e:
@@ -191,13 +229,10 @@ def complexity(
     dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise SystemExit(f"gmn complexity: device={device!r} but CUDA is not available")
-    rows = []
-    for name, switches in VARIANTS.items():
-        if switches["memory_mode"] == "stream" and not stream:
-            continue
-        cfg = replace(base, memory_length=memory_length, **switches)
-        r = measure_variant(cfg, dev, steps=steps, warmup=warmup)
-        rows.append({"method": name.format(T=memory_length), **r})
+    chosen = [(name, sw) for name, sw in VARIANTS.items() if stream or sw["memory_mode"] != "stream"]
+    measured = measure_variants([replace(base, memory_length=memory_length, **sw) for _, sw in chosen], dev,
+                                steps=steps, warmup=warmup, rounds=rounds)
+    rows = [{"method": name.format(T=memory_length), **r} for (name, _), r in zip(chosen, measured)]
     text = complexity_table(rows, device_name(dev))
     print(text)
     if out:
@@ -205,7 +240,7 @@ def complexity(
 
         atomic_write_text(Path(out) / "complexity.md", "### Table I — computational complexity\n\n" + text)
         fieldnames = ["method", "sequence_model", "memory_mode", "T", "num_nodes", "params", "flops", "peak_bytes",
-                      "steps_per_s", "steps", "memory_method"]
+                      "steps_per_s", "steps_per_s_min", "steps_per_s_max", "steps", "rounds", "memory_method"]
         atomic_write_text(Path(out) / "complexity.csv", to_csv(rows, fieldnames))
         atomic_write_text(Path(out) / "complexity.json",
                           json.dumps({"device": device_name(dev), "config": config, "rows": rows}, indent=2))

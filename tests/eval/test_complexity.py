@@ -29,7 +29,7 @@ def test_live_tensor_bytes_counts_peak_and_releases():
 
 
 def test_complexity_table_for_both_variants(tmp_path):
-    rows = complexity(config=DEBUG, memory_length=6, steps=2, warmup=1, out=str(tmp_path), device="cpu")
+    rows = complexity(config=DEBUG, memory_length=6, steps=2, warmup=1, rounds=3, out=str(tmp_path), device="cpu")
     assert [r["sequence_model"] for r in rows] == ["transformer", "mamba", "mamba"]
     assert [r["memory_mode"] for r in rows] == ["window", "window", "stream"]
     base = load_model_config(DEBUG)
@@ -39,8 +39,10 @@ def test_complexity_table_for_both_variants(tmp_path):
         assert r["params"] == params and r["T"] == 6
         assert r["flops"] > 0 and r["steps_per_s"] > 0
         assert r["peak_bytes"] > 4 * params  # at least the fp32 weights
+        assert r["rounds"] == 3 and r["steps_per_s_min"] <= r["steps_per_s"] <= r["steps_per_s_max"]
     md = (tmp_path / "complexity.md").read_text()
     assert "T6-Transformer variant" in md and "T6-Graph-MambaNav" in md and "Device: CPU" in md
+    assert "median of 3 interleaved rounds" in md
     assert (tmp_path / "complexity.csv").read_text().count("\n") == 4
 
 
@@ -49,3 +51,5 @@ def test_complexity_bad_input_is_a_message(tmp_path):
         complexity(config=str(tmp_path / "missing.yaml"))
     with pytest.raises(SystemExit, match="steps"):
         complexity(config=DEBUG, steps=0)
+    with pytest.raises(SystemExit, match="rounds"):
+        complexity(config=DEBUG, rounds=0)
