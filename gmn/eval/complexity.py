@@ -2,7 +2,8 @@
 
 The Mamba model and the Transformer variant (Transformer layers in place of MambaNode and
 MambaTime) are built from the same config at the same T and measured on the current device, which
-the table names. What is measured, per variant, for one policy ``step`` at batch 1 in the steady
+the table names. What is measured, per variant, for one policy ``step`` at batch 1 (or
+``batch_size``: a training batch of envs) in the steady
 state of an episode (every memory slot filled, ``gmn.models.info.steady_state``):
 
 - params: trainable parameters (``gmn.models.info.count_parameters``);
@@ -99,9 +100,9 @@ def device_name(device: torch.device) -> str:
 
 
 class _Variant:
-    """One configured policy in the steady state, stepped at batch 1 (``measure_variants``)."""
+    """One configured policy in the steady state, stepped at ``batch_size`` (``measure_variants``)."""
 
-    def __init__(self, config: ModelConfig, device: torch.device):
+    def __init__(self, config: ModelConfig, device: torch.device, batch_size: int = 1):
         from gmn.models.build import build_policy
         from gmn.models.info import count_parameters, steady_state, step_flops
 
@@ -110,10 +111,10 @@ class _Variant:
         self.params = count_parameters(policy)["trainable"]
         self.flops = step_flops(policy)  # on CPU: FLOPs do not depend on the device
         self.policy = policy.to(device)
-        obs, state = steady_state(policy)
+        obs, state = steady_state(policy, batch_size)
         self.obs = {k: v.to(device) for k, v in obs.items()}
         self.state = type(state)(*[t.to(device) for t in state])
-        self.action = torch.zeros(1, dtype=torch.long, device=device)
+        self.action = torch.zeros(batch_size, dtype=torch.long, device=device)
 
     def run(self, n: int) -> None:
         s = self.state
@@ -147,14 +148,15 @@ class _Variant:
 
 
 def measure_variants(configs: list[ModelConfig], device: torch.device, steps: int = 30, warmup: int = 5,
-                     rounds: int = 5) -> list[dict]:
-    """Params, FLOPs per step, peak memory (bytes) and steps/s of each configured policy.
+                     rounds: int = 5, batch_size: int = 1) -> list[dict]:
+    """Params, FLOPs per step, peak memory (bytes) and steps/s of each configured policy, stepped at
+    ``batch_size`` (steps/s counts env steps: batch_size per policy step; FLOPs are per batch-1 step).
 
     The variants take ``rounds`` rounds of ``steps`` timed steps in turn (after ``warmup`` untimed
     steps each), so a change of load hits them alike; steps/s is the median round's, with the
     slowest and fastest rounds beside it. *Why*: timed one after another, the variants of one
     table differed by ±20 % between runs on a shared 2-core host (docs/evaluation.md, *Complexity*)."""
-    variants = [_Variant(c, device) for c in configs]
+    variants = [_Variant(c, device, batch_size) for c in configs]
     with torch.no_grad():
         for v in variants:
             v.run(warmup)
@@ -165,12 +167,13 @@ def measure_variants(configs: list[ModelConfig], device: torch.device, steps: in
         rows = []
         for v, ts in zip(variants, times):
             peak, method = v.peak_memory()
-            rate = sorted(steps / t for t in ts)
+            rate = sorted(batch_size * steps / t for t in ts)
             c = v.config
             rows.append({"sequence_model": c.sequence_model, "memory_mode": c.memory_mode, "T": c.memory_length,
                          "num_nodes": v.policy.num_nodes, "params": v.params, "flops": v.flops,
                          "peak_bytes": int(peak), "memory_method": method, "steps_per_s": statistics.median(rate),
-                         "steps_per_s_min": rate[0], "steps_per_s_max": rate[-1], "steps": steps, "rounds": rounds})
+                         "steps_per_s_min": rate[0], "steps_per_s_max": rate[-1], "steps": steps, "rounds": rounds,
+                         "batch_size": batch_size})
     return rows
 
 
@@ -184,7 +187,9 @@ VARIANTS = {
 def complexity_table(rows: list[dict], device: str) -> str:
     rounds = rows[0].get("rounds", 1) if rows else 1
     timing = (f"steps/s: median of {rounds} interleaved rounds [slowest–fastest]" if rounds > 1 else "steps/s: one round")
-    lines = [f"Device: {device}. One policy step, batch 1, full memory; perception excluded; {timing}.", "",
+    batch = rows[0].get("batch_size", 1) if rows else 1
+    per = "batch 1" if batch == 1 else f"batch {batch} (steps/s counts env steps; GFLOPs per batch-1 step)"
+    lines = [f"Device: {device}. One policy step, {per}, full memory; perception excluded; {timing}.", "",
              "| Method | Params (M) | GFLOPs / step | Peak memory (MB) | steps/s |", "|---|---|---|---|---|"]
     for r in rows:
         spread = f" [{r['steps_per_s_min']:.1f}–{r['steps_per_s_max']:.1f}]" if r.get("rounds", 1) > 1 else ""
@@ -203,6 +208,7 @@ def complexity(
     out: Optional[str] = None,
     stream: bool = True,
     rounds: int = 5,
+    batch_size: int = 1,
 ) -> list[dict]:
     """Print (and write) paper Table I for the Mamba model and the Transformer variant at the same T.
 
@@ -213,15 +219,16 @@ def complexity(
         steps: timed steps per variant and round.
         warmup: untimed steps first.
         rounds: timing rounds, the variants in turn; steps/s is the median round's (1: one round).
+        batch_size: envs stepped at once (paper Table I: 1; a training batch, e.g. 12, for the rollout rate).
         out: folder for complexity.md / .csv / .json (None: print only).
         stream: also measure the Mamba model with stream memory (O(1) per step, beyond the paper).
     """
     from gmn.eval.run_results import to_csv
     from gmn.models.info import load_model_config
 
-    if steps < 1 or warmup < 0 or rounds < 1:
-        raise SystemExit(f"gmn complexity: steps and rounds must be >= 1 and warmup >= 0, got steps={steps}, "
-                         f"warmup={warmup}, rounds={rounds}")
+    if steps < 1 or warmup < 0 or rounds < 1 or batch_size < 1:
+        raise SystemExit(f"gmn complexity: steps, rounds and batch_size must be >= 1 and warmup >= 0, got "
+                         f"steps={steps}, warmup={warmup}, rounds={rounds}, batch_size={batch_size}")
     try:
         base = load_model_config(config)
     except ValueError as e:
@@ -231,7 +238,7 @@ def complexity(
         raise SystemExit(f"gmn complexity: device={device!r} but CUDA is not available")
     chosen = [(name, sw) for name, sw in VARIANTS.items() if stream or sw["memory_mode"] != "stream"]
     measured = measure_variants([replace(base, memory_length=memory_length, **sw) for _, sw in chosen], dev,
-                                steps=steps, warmup=warmup, rounds=rounds)
+                                steps=steps, warmup=warmup, rounds=rounds, batch_size=batch_size)
     rows = [{"method": name.format(T=memory_length), **r} for (name, _), r in zip(chosen, measured)]
     text = complexity_table(rows, device_name(dev))
     print(text)
@@ -240,7 +247,7 @@ def complexity(
 
         atomic_write_text(Path(out) / "complexity.md", "### Table I — computational complexity\n\n" + text)
         fieldnames = ["method", "sequence_model", "memory_mode", "T", "num_nodes", "params", "flops", "peak_bytes",
-                      "steps_per_s", "steps_per_s_min", "steps_per_s_max", "steps", "rounds", "memory_method"]
+                      "steps_per_s", "steps_per_s_min", "steps_per_s_max", "steps", "rounds", "batch_size", "memory_method"]
         atomic_write_text(Path(out) / "complexity.csv", to_csv(rows, fieldnames))
         atomic_write_text(Path(out) / "complexity.json",
                           json.dumps({"device": device_name(dev), "config": config, "rows": rows}, indent=2))

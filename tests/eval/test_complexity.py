@@ -53,3 +53,12 @@ def test_complexity_bad_input_is_a_message(tmp_path):
         complexity(config=DEBUG, steps=0)
     with pytest.raises(SystemExit, match="rounds"):
         complexity(config=DEBUG, rounds=0)
+    with pytest.raises(SystemExit, match="batch_size"):
+        complexity(config=DEBUG, batch_size=0)
+
+
+def test_complexity_at_a_training_batch_counts_env_steps(tmp_path):
+    rows = complexity(config=DEBUG, memory_length=6, steps=2, warmup=1, rounds=1, batch_size=3, device="cpu",
+                      stream=False, out=str(tmp_path))
+    assert [r["batch_size"] for r in rows] == [3, 3] and all(r["steps_per_s"] > 0 for r in rows)
+    assert "batch 3 (steps/s counts env steps" in (tmp_path / "complexity.md").read_text()
