@@ -339,11 +339,49 @@ def export(ckpt: str, out: str, detector: Optional[str] = None, label_map: str =
                                resnet_weights, resnet_seed, verify, verify_steps, quantize, allow_feature_mismatch,
                                quantize_detector, int8_reduce_range, quantize_resnet, calibration_images)
         swap_into_place(out_dir, final_dir)
+    except Exception as e:
+        full = out_of_space(e, out_dir, final_dir)
+        if full is None:
+            raise
+        raise full from e
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
     sizes = ", ".join(f"{e['file']} {e['bytes'] / 1e6:.1f} MB" for e in sidecar["models"].values())
     print(f"gmn export: wrote {final_dir} ({sizes})")
     return sidecar
+
+
+LOW_DISK_BYTES = 256 * 1024 ** 2
+"""Below this much free space (or twice the export's largest file) a failed export is reported as a full disk."""
+
+
+def out_of_space(error: BaseException, staging: Path, final_dir: Path) -> Optional[OSError]:
+    """An ENOSPC OSError naming the disk when ``error`` ended an export for want of space, else None.
+
+    A full disk rarely surfaces as such: onnxruntime's quantizers leave a truncated model, which onnx
+    then fails to parse (``DecodeError``). So besides an ENOSPC / EDQUOT anywhere in the exception chain,
+    any failure with less than ``LOW_DISK_BYTES`` or twice the largest file written so far left free
+    on the staging folder's file system counts (int8 quantization keeps ~3 copies of a model at once)."""
+    import errno
+
+    e, seen = error, set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
+            break
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    try:
+        free = shutil.disk_usage(staging).free
+        largest = max((p.stat().st_size for p in staging.rglob("*") if p.is_file()), default=0)
+    except OSError:
+        return None
+    deliberate = isinstance(error, ValueError) or type(error).__name__ == "ParityError"  # our own checks' messages
+    if e is None and (deliberate or free >= max(LOW_DISK_BYTES, 2 * largest)):
+        return None
+    return OSError(errno.ENOSPC, f"gmn export ran out of disk space: {free / 1e6:.0f} MB free on the file system of "
+                                 f"{final_dir.parent} (the export's largest file so far: {largest / 1e6:.0f} MB; int8 "
+                                 f"quantization needs about three times a model's size). Free space and rerun; "
+                                 f"{final_dir} is as it was before. ({type(error).__name__}: {error})")
 
 
 def _check_arguments(ckpt: str, quantize: Optional[str]) -> None:

@@ -63,3 +63,58 @@ def test_export_replaces_a_previous_export_but_refuses_other_folders(tmp_path, c
     with pytest.raises(ValueError, match="neither empty nor a `gmn export` folder"):
         export(str(checkpoints["stream"]), str(home), resnet=False, verify=False)
     assert _files(home) == {"notes.txt": b"mine"}
+
+
+def _fake_disk(free_bytes):
+    import collections
+    return lambda path: collections.namedtuple("usage", "total used free")(10 ** 12, 10 ** 12 - free_bytes, free_bytes)
+
+
+def test_a_full_disk_during_quantization_is_reported_as_such(tmp_path, checkpoints, monkeypatch):
+    # A full disk leaves onnxruntime's quantizer with a truncated model, which onnx then fails to parse:
+    # the export must say "out of disk space", name the folder, and keep the previous export.
+    from google.protobuf.message import DecodeError
+
+    from gmn.export import onnx_export
+
+    out = tmp_path / "exported"
+    export(str(checkpoints["stream"]), str(out), resnet=False, verify=False)
+    before = _files(out)
+
+    def truncated(path, quantize, reduce_range=True):
+        path.write_bytes(path.read_bytes()[:100])
+        raise DecodeError("Error parsing message with type 'onnx.ModelProto'")
+
+    monkeypatch.setattr(onnx_export, "quantize_policy", truncated)
+    monkeypatch.setattr(onnx_export.shutil, "disk_usage", _fake_disk(50 * 10 ** 6))
+    with pytest.raises(OSError, match=r"ran out of disk space: 50 MB free .*as it was before.*DecodeError") as info:
+        export(str(checkpoints["stream"]), str(out), resnet=False, quantize="lstm")
+    assert str(tmp_path) in str(info.value) and isinstance(info.value.__cause__, DecodeError)
+    assert _files(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exported"]  # no staging folder left
+    # With room to spare the same failure is not blamed on the disk.
+    monkeypatch.setattr(onnx_export.shutil, "disk_usage", _fake_disk(100 * 10 ** 9))
+    with pytest.raises(DecodeError):
+        export(str(checkpoints["stream"]), str(out), resnet=False, quantize="lstm")
+    assert _files(out) == before
+
+
+def test_an_enospc_anywhere_in_the_chain_is_a_full_disk(tmp_path, monkeypatch):
+    import errno
+
+    from gmn.export import onnx_export
+    from gmn.export.onnx_export import out_of_space
+
+    monkeypatch.setattr(onnx_export.shutil, "disk_usage", _fake_disk(100 * 10 ** 9))  # the space is back by now
+
+    staging = tmp_path / "staging"
+    staging.mkdir()
+    try:
+        try:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        except OSError as inner:
+            raise RuntimeError("[enforce fail at inline_container.cc]") from inner
+    except RuntimeError as e:
+        err = out_of_space(e, staging, tmp_path / "out")
+    assert err is not None and err.errno == errno.ENOSPC and "ran out of disk space" in str(err)
+    assert out_of_space(RuntimeError("a bug"), staging, tmp_path / "out") is None
