@@ -255,3 +255,21 @@ def test_rows_limits_a_sitting_to_the_named_rows(tmp_path, capsys):
     assert json.loads((tmp_path / "out" / "study.json").read_text())["state"] == "paused"
     with pytest.raises(SystemExit, match=r"unknown: \['nope'\]"):
         study(str(spec_path), rows="full,nope")
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs/studies").glob("*.yaml")), ids=lambda p: p.stem)
+def test_the_shipped_study_specs_load_and_every_stage_merges(path, tmp_path, monkeypatch):
+    from gmn.models.config import ModelConfig
+
+    monkeypatch.chdir(REPO)  # a spec's recipe and overlay paths are relative to the repository root
+    spec = load_spec(path)
+    runs = plan(spec)
+    assert len(runs) == len(spec.rows) * len(spec.seeds) > 0
+    for row in spec.rows:  # every row's overlays merge into every stage into a valid model config
+        for i in range(len(spec.recipe)):
+            merged = stage_config(spec, i, row, spec.seeds[-1], tmp_path / row)
+            assert merged["seed_everything"] == spec.seeds[-1]
+            ModelConfig(**merged["model"]["config"])
