@@ -364,6 +364,8 @@ def out_of_space(error: BaseException, staging: Path, final_dir: Path) -> Option
     on the staging folder's file system counts (int8 quantization keeps ~3 copies of a model at once)."""
     import errno
 
+    from gmn.export.verify import ParityError
+
     e, seen = error, set()
     while e is not None and id(e) not in seen:
         if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
@@ -375,7 +377,7 @@ def out_of_space(error: BaseException, staging: Path, final_dir: Path) -> Option
         largest = max((p.stat().st_size for p in staging.rglob("*") if p.is_file()), default=0)
     except OSError:
         return None
-    deliberate = isinstance(error, ValueError) or type(error).__name__ == "ParityError"  # our own checks' messages
+    deliberate = isinstance(error, (ValueError, ParityError))  # our own checks keep their messages
     if e is None and (deliberate or free >= max(LOW_DISK_BYTES, 2 * largest)):
         return None
     return OSError(errno.ENOSPC, f"gmn export ran out of disk space: {free / 1e6:.0f} MB free on the file system of "
