@@ -42,6 +42,7 @@ from torch import nn
 
 from gmn.export.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, model_entry, onnx_io, publish, write_sidecar
 from gmn.observation import ACTIONS, DETR_FEATURES, DONE, OBS_KEYS, ROI_FEATURES, backbone_seed, observation_spec
+from gmn.io import DISK_FULL_ERRNOS, os_error_in_chain
 from gmn_edge.sidecar import feature_mismatch
 from gmn.models.state import PolicyState, state_spec
 
@@ -366,12 +367,7 @@ def out_of_space(error: BaseException, staging: Path, final_dir: Path) -> Option
 
     from gmn.export.verify import ParityError
 
-    e, seen = error, set()
-    while e is not None and id(e) not in seen:
-        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
-            break
-        seen.add(id(e))
-        e = e.__cause__ or e.__context__
+    e = os_error_in_chain(error, DISK_FULL_ERRNOS)
     try:
         free = shutil.disk_usage(staging).free
         largest = max((p.stat().st_size for p in staging.rglob("*") if p.is_file()), default=0)

@@ -8,7 +8,6 @@ until the new one is whole. A full disk is reported as such, naming the file, in
 
 from __future__ import annotations
 
-import errno
 import os
 import tempfile
 from pathlib import Path
@@ -17,24 +16,14 @@ from typing import Any, Optional
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
+from gmn.io import DISK_FULL_ERRNOS, os_error_in_chain
+
 TMP_SUFFIX = ".tmp"
 
 
 def _open_for_write(path: str):
     """The temp file's handle (a function of its own so a test can put a full disk under it)."""
     return open(path, "wb")
-
-
-def _os_error(e: BaseException) -> Optional[OSError]:
-    """The OSError behind ``e``: torch's zip writer turns a failed write into ``RuntimeError: [enforce
-    fail at inline_container.cc]`` with the OSError as its context."""
-    seen = set()
-    while e is not None and id(e) not in seen:
-        if isinstance(e, OSError):
-            return e
-        seen.add(id(e))
-        e = e.__cause__ or e.__context__
-    return None
 
 
 def stale_temp_files(directory: str | os.PathLike) -> list[Path]:
@@ -56,10 +45,10 @@ class AtomicCheckpointIO(TorchCheckpointIO):
                 os.fsync(f.fileno())  # the rename must not become visible before the data (power loss)
             os.replace(tmp, path)  # atomic on POSIX: the old checkpoint stays until the new one is whole
         except Exception as e:  # noqa: BLE001 - re-raised, naming the file
-            cause = _os_error(e)
+            cause = os_error_in_chain(e)  # torch's zip writer hides it in a RuntimeError
             if cause is None:
                 raise
-            full = cause.errno in (errno.ENOSPC, errno.EDQUOT)
+            full = cause.errno in DISK_FULL_ERRNOS
             what = "no space left on device" if full else (cause.strerror or str(cause))
             hint = f"; free space in {path.parent}" if full else ""
             raise OSError(cause.errno, f"{what} while writing {path} (the previous checkpoint there, if any, "
