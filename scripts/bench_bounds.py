@@ -176,7 +176,8 @@ def main() -> None:
                            ("onnxruntime int8", lambda *a: ort_gflops(*a, int8=True))):
             vals = [fn(shape, t, args.reps) for t in args.threads]
             rates[(engine, name)] = dict(zip(args.threads, vals))
-            print(f"| {engine} matmul, {name} (GFLOP/s) | " + " | ".join(f"{v:.1f}" for v in vals) + " |")
+            unit = "GOP/s" if "int8" in engine else "GFLOP/s"
+            print(f"| {engine} matmul, {name} ({unit}) | " + " | ".join(f"{v:.1f}" for v in vals) + " |")
     bw = {t: bandwidth_gbs(t, args.reps) for t in args.threads}
     print("| memory bandwidth, 256 MB copy (GB/s) | " + " | ".join(f"{bw[t]:.1f}" for t in args.threads) + " |")
     torch.set_num_threads(max(args.threads))
