@@ -131,8 +131,10 @@ def step_work(config: ModelConfig, threads: list[int], reps: int) -> tuple[int, 
     return flops, sum(p.numel() * p.element_size() for p in policy.parameters()), seconds
 
 
-def train_work(config: ModelConfig, data_dir: str, num_envs: int, steps: int, updates: int) -> float:
-    """FLOPs per env step of one training step: the rollout plus ``updates`` forward + backward passes."""
+def train_work(config: ModelConfig, data_dir: str, num_envs: int, steps: int, updates: int,
+               backward: bool = True) -> float:
+    """FLOPs per env step of one training step: the rollout plus ``updates`` forward + backward passes
+    (``backward=False``: forward passes only)."""
     torch.manual_seed(0)
     policy = build_policy(config)
     envs = make_vector_env({"data_dir": data_dir, "split": "train", "max_steps": 30}, num_envs, seed=0)
@@ -151,7 +153,8 @@ def train_work(config: ModelConfig, data_dir: str, num_envs: int, steps: int, up
 
         def update():
             loss = upd.dagger_step(policy, st, ret, algo)[0].loss
-            loss.backward()
+            if backward:
+                loss.backward()
 
         update_flops = count(update)
     finally:

@@ -1,0 +1,50 @@
+"""scripts/bench_bounds.py: its work counts are the ones gmn reports, its rates are real measurements."""
+
+import importlib.util
+from pathlib import Path
+
+import torch
+
+from gmn.models.build import build_policy
+from gmn.models.config import ModelConfig
+from gmn.models.info import step_flops
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("bench_bounds", ROOT / "scripts" / "bench_bounds.py")
+bounds = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(bounds)
+
+TINY = dict(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream", attention_heads=2,
+            d_state=4, expand=1, visual_channels=8, action_embedding=4, fusion_channels=4, lstm_hidden=32, lstm_layers=1)
+
+
+def test_count_is_two_flops_per_multiply_add():
+    a, b = torch.randn(3, 4), torch.randn(4, 5)
+    assert bounds.count(lambda: a @ b) == 2 * 3 * 4 * 5
+
+
+def test_step_work_is_gmn_model_infos_count_and_the_weight_bytes():
+    config = ModelConfig(**TINY)
+    flops, size, seconds = bounds.step_work(config, [1], reps=2)
+    torch.manual_seed(0)
+    policy = build_policy(config).eval()
+    assert flops == step_flops(policy)
+    assert size == sum(p.numel() * 4 for p in policy.parameters())
+    assert set(seconds) == {1} and seconds[1] > 0
+
+
+def test_train_work_counts_the_rollout_and_each_updates_forward_and_backward(tiny_bench):
+    config = ModelConfig(**TINY)
+    rollout = bounds.train_work(config, str(tiny_bench), 2, 4, updates=0)
+    forward = bounds.train_work(config, str(tiny_bench), 2, 4, updates=1, backward=False) - rollout
+    both = bounds.train_work(config, str(tiny_bench), 2, 4, updates=1) - rollout
+    twice = bounds.train_work(config, str(tiny_bench), 2, 4, updates=2) - rollout
+    assert rollout > 0 and forward > 0
+    assert both > 1.5 * forward  # the backward is counted: weight gradients at least (≈ 1x the forward)
+    assert abs(twice - 2 * both) <= 0.01 * both  # a replay adds one more forward + backward
+
+
+def test_the_rates_are_measured(tmp_path):
+    assert bounds.torch_gflops((16, 16, 16), 1, reps=2) > 0
+    assert bounds.ort_gflops((16, 16, 16), 1, reps=2) > 0
+    assert bounds.ort_gflops((16, 16, 16), 1, reps=2, int8=True) > 0
