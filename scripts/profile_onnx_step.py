@@ -33,11 +33,16 @@ from gmn.models.info import steady_state  # noqa: E402
 from gmn.observation import OBS_KEYS  # noqa: E402
 
 
-def profile(memory_mode: str, quantize: str | None, steps: int, threads: int, top: int) -> None:
+def kernel_times(config: ModelConfig, quantize: str | None, steps: int, threads: int):
+    """Export a random policy of ``config``, run ``steps`` steady-state steps with onnxruntime's profiler.
+
+    Returns (by_op, calls, by_node): kernel microseconds per op type, node runs per op type, and
+    kernel microseconds per node name, all summed over the ``steps`` runs.
+    """
     import onnxruntime as ort
 
     torch.manual_seed(0)
-    policy = build_policy(ModelConfig(memory_mode=memory_mode)).eval()
+    policy = build_policy(config).eval()
     obs, state = steady_state(policy, 1)
     with tempfile.TemporaryDirectory() as tmp:
         path, entries, _ = export_policy(policy, Path(tmp))
@@ -54,7 +59,8 @@ def profile(memory_mode: str, quantize: str | None, steps: int, threads: int, to
                 feed[entry["input"]] = getattr(state, entry["name"]).numpy().astype(np.float32)
         for _ in range(steps):
             sess.run(None, feed)
-        events = json.load(open(sess.end_profiling()))
+        with open(sess.end_profiling()) as f:
+            events = json.load(f)
     by_op, calls, by_node = collections.Counter(), collections.Counter(), collections.Counter()
     for e in events:
         if e.get("cat") == "Node" and e["name"].endswith("_kernel_time"):
@@ -62,6 +68,11 @@ def profile(memory_mode: str, quantize: str | None, steps: int, threads: int, to
             by_op[op] += e["dur"]
             calls[op] += 1
             by_node[e["name"][: -len("_kernel_time")]] += e["dur"]
+    return by_op, calls, by_node
+
+
+def profile(memory_mode: str, quantize: str | None, steps: int, threads: int, top: int) -> None:
+    by_op, calls, by_node = kernel_times(ModelConfig(memory_mode=memory_mode), quantize, steps, threads)
     total = sum(by_op.values())
     label = f"{memory_mode}, {'float32' if quantize is None else '--quantize ' + quantize}, {threads} thread(s)"
     print(f"\n{label}: kernel time {total / steps / 1e3:.2f} ms per step, "
