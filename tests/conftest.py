@@ -7,6 +7,17 @@ from pathlib import Path
 import pytest
 
 
+@pytest.fixture
+def tiny_config():
+    """A fresh ModelConfig of a tiny stream-mode model (d = 16, one layer each): fast to build,
+    step, train and export, with every piece of the paper's architecture present."""
+    from gmn.models.config import ModelConfig
+
+    return ModelConfig(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream",
+                       attention_heads=2, d_state=4, expand=1, visual_channels=8, action_embedding=4,
+                       fusion_channels=4, lstm_hidden=32, lstm_layers=1)
+
+
 @pytest.fixture(scope="session")
 def tiny_bench(tmp_path_factory) -> Path:
     """One small generated kitchen (~200 states, with images) from the built-in benchmark, made

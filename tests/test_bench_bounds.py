@@ -6,7 +6,6 @@ from pathlib import Path
 import torch
 
 from gmn.models.build import build_policy
-from gmn.models.config import ModelConfig
 from gmn.models.info import step_flops
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -14,17 +13,13 @@ _spec = importlib.util.spec_from_file_location("bench_bounds", ROOT / "scripts" 
 bounds = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bounds)
 
-TINY = dict(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream", attention_heads=2,
-            d_state=4, expand=1, visual_channels=8, action_embedding=4, fusion_channels=4, lstm_hidden=32, lstm_layers=1)
-
-
 def test_count_is_two_flops_per_multiply_add():
     a, b = torch.randn(3, 4), torch.randn(4, 5)
     assert bounds.count(lambda: a @ b) == 2 * 3 * 4 * 5
 
 
-def test_step_work_is_gmn_model_infos_count_and_the_weight_bytes():
-    config = ModelConfig(**TINY)
+def test_step_work_is_gmn_model_infos_count_and_the_weight_bytes(tiny_config):
+    config = tiny_config
     flops, size, seconds = bounds.step_work(config, [1], reps=2)
     torch.manual_seed(0)
     policy = build_policy(config).eval()
@@ -33,8 +28,8 @@ def test_step_work_is_gmn_model_infos_count_and_the_weight_bytes():
     assert set(seconds) == {1} and seconds[1] > 0
 
 
-def test_train_work_counts_the_rollout_and_each_updates_forward_and_backward(tiny_bench):
-    config = ModelConfig(**TINY)
+def test_train_work_counts_the_rollout_and_each_updates_forward_and_backward(tiny_bench, tiny_config):
+    config = tiny_config
     rollout = bounds.train_work(config, str(tiny_bench), 2, 4, updates=0)
     forward = bounds.train_work(config, str(tiny_bench), 2, 4, updates=1, backward=False) - rollout
     both = bounds.train_work(config, str(tiny_bench), 2, 4, updates=1) - rollout

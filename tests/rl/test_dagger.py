@@ -9,17 +9,12 @@ import torch
 from gmn.envs.episodes import candidate_starts, candidate_targets
 from gmn.envs.objectnav import ObjectNavEnv
 from gmn.models.build import build_policy
-from gmn.models.config import ModelConfig
 from gmn.observation import DONE
 from gmn.rl import update as upd
 from gmn.rl.config import AlgoConfig
 from gmn.rl.losses import dagger_loss
 from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
-
-TINY = dict(d_model=16, spatial_layers=1, temporal_layers=1, memory_length=4, memory_mode="stream", attention_heads=2,
-            d_state=4, expand=1, visual_channels=8, action_embedding=4, fusion_channels=4, lstm_hidden=32, lstm_layers=1)
-
 
 def test_expert_actions_follow_a_shortest_path_then_done(tiny_bench):
     env = ObjectNavEnv(str(tiny_bench), split="train")
@@ -51,8 +46,8 @@ def test_expert_mix_schedule():
         AlgoConfig(algorithm="dagger", imitation_coef=1.0, expert_mix_end=1.5)
 
 
-def test_rollout_with_full_expert_mix_takes_the_expert_actions(tiny_bench):
-    policy = build_policy(ModelConfig(**TINY)).eval()
+def test_rollout_with_full_expert_mix_takes_the_expert_actions(tiny_bench, tiny_config):
+    policy = build_policy(tiny_config).eval()
     envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
     try:
         col = RolloutCollector(envs, policy, 10, "cpu", seed=0)
@@ -65,10 +60,10 @@ def test_rollout_with_full_expert_mix_takes_the_expert_actions(tiny_bench):
         envs.close()
 
 
-def test_dagger_update_fits_the_expert(tiny_bench):
+def test_dagger_update_fits_the_expert(tiny_bench, tiny_config):
     """DAgger updates on one fixed rollout lower the CE and raise the greedy agreement with the expert."""
     torch.manual_seed(0)
-    policy = build_policy(ModelConfig(**TINY)).eval()
+    policy = build_policy(tiny_config).eval()
     envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
     try:
         col = RolloutCollector(envs, policy, 12, "cpu", seed=0)
