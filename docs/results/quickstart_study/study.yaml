@@ -8,7 +8,7 @@
 # Figures of this recipe at five seeds: docs/results/quickstart_fused/ (run there as the equivalent sed copies).
 name: quickstart_seeds
 out: runs/studies/quickstart_seeds
-publish: docs/results/quickstart_seeds
+publish: docs/results/quickstart_study
 recipe:
   - configs/quickstart.yaml
   - configs/quickstart_finetune.yaml
