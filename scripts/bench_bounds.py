@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 from gmn.models.build import build_policy  # noqa: E402
 from gmn.models.config import ModelConfig  # noqa: E402
-from gmn.models.info import steady_state  # noqa: E402
+from gmn.models.info import steady_state, step_flops  # noqa: E402
 from gmn.rl import update as upd  # noqa: E402
 from gmn.rl.config import AlgoConfig  # noqa: E402
 from gmn.rl.rollout import RolloutCollector  # noqa: E402
@@ -121,9 +121,9 @@ def count(fn) -> int:
 def step_work(config: ModelConfig, threads: list[int], reps: int) -> tuple[int, int, dict[int, float]]:
     """(FLOPs, weight bytes, {threads: best seconds}) of one steady-state eager step at batch 1."""
     policy = build_policy(config).eval()
+    flops = step_flops(policy)  # gmn model-info's count
     obs, state = steady_state(policy, 1)
     with torch.no_grad():
-        flops = count(lambda: policy.step(obs, state))
         seconds = {}
         for t in threads:
             torch.set_num_threads(t)
