@@ -94,8 +94,12 @@ def ort_gflops(shape: tuple[int, int, int], threads: int, reps: int, int8: bool 
 
             from onnxruntime.quantization import QuantType, quantize_dynamic
 
-            logging.getLogger().setLevel(logging.ERROR)  # its "run pre-processing first" hint, once per call
-            quantize_dynamic(path, path + ".int8", weight_type=QuantType.QInt8, reduce_range=True)
+            root, level = logging.getLogger(), logging.getLogger().level
+            root.setLevel(logging.ERROR)  # its "run pre-processing first" hint, once per call
+            try:
+                quantize_dynamic(path, path + ".int8", weight_type=QuantType.QInt8, reduce_range=True)
+            finally:
+                root.setLevel(level)  # the caller's logging (a test session's) as it was
             path += ".int8"
         so = ort.SessionOptions()
         so.intra_op_num_threads, so.inter_op_num_threads = threads, 1
