@@ -60,6 +60,12 @@ class AlgoConfig:
     ``dagger_buffer`` (DAgger trains on the aggregate of the data so far; 0: fresh rollout only)."""
     dagger_buffer: int = 16
     """dagger: rollouts kept for replay."""
+    ema_decay: float = 0.0
+    """An exponential moving average of the weights, updated after each rollout's update:
+    θ̄ ← ema_decay · θ̄ + (1 − ema_decay) · θ (Lightning's ``EMAWeightAveraging``). Validation, every
+    checkpoint's ``state_dict`` (so ``gmn test``, ``gmn export``, ``algo.init_weights``) and the
+    model after fit use θ̄; the rollouts keep acting with θ, which a checkpoint keeps for a resume.
+    0: off (docs/training.md, *Averaged weights*)."""
     seed: int = 0
     """Base seed; rank r uses seed + 1000·r for its environments and sampling."""
     init_weights: Optional[str] = None
@@ -103,5 +109,7 @@ class AlgoConfig:
                 raise ValueError(f"algo.{name}={getattr(self, name)!r}: expected an integer >= 1")
         if self.algorithm == "ppo" and self.num_envs % self.ppo_minibatches:
             raise ValueError(f"algo.ppo_minibatches={self.ppo_minibatches}: expected a divisor of num_envs={self.num_envs}")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"algo.ema_decay={self.ema_decay!r}: expected a decay in [0, 1) (0: no averaging)")
         if not 0 < self.lr:
             raise ValueError(f"algo.lr={self.lr!r}: expected a positive learning rate")

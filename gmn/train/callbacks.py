@@ -8,6 +8,7 @@ from pathlib import Path
 
 import lightning as L
 import torch
+from lightning.pytorch.callbacks import EMAWeightAveraging
 
 
 def parameter_digest(module: torch.nn.Module) -> str:
@@ -148,3 +149,17 @@ class LearningCurve(L.Callback):
                 steps = self.val[-1][0] if self.val else (self.train[-1][0] if self.train else 0.0)
                 logger.experiment.log({"train/learning_curve": wandb.Image(str(path)), "env_steps": steps})
         return path
+
+
+class AveragedWeights(EMAWeightAveraging):
+    """Lightning's ``EMAWeightAveraging`` (``algo.ema_decay``), with the average copied into the model
+    at the end of fit rather than the end of training: ``LatestCheckpoint`` writes ``last.ckpt`` in
+    ``on_train_end``, and that file must keep the live weights (``current_model_state``) beside the
+    average, so a resume with a larger budget continues the weights that were training."""
+
+    def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        pass
+
+    def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if self._average_model is not None:
+            self._copy_average_to_current(pl_module)

@@ -7,6 +7,8 @@ What it adds to Lightning's CLI (docs/training.md, *Checkpoints and resume*):
   stays replayable (``gmn fit --config <run>/config.yaml``);
 - ``--ckpt_path`` refuses an architecture flag that differs from the checkpoint's, and ``fit``
   continues in the checkpoint's run folder and logs (same CSV version, same W&B run id);
+- ``model.algo.ema_decay > 0`` adds ``AveragedWeights`` (Lightning's ``EMAWeightAveraging``) to a fit (before ``last.ckpt``'s
+  writer, so a resume continues the same average);
 - ``gmn test`` refuses to report an untrained policy unless ``--allow_untrained true``;
 - a YAML syntax error names the file; field docstrings appear in ``--help``.
 """
@@ -120,9 +122,10 @@ class GmnCLI(LightningCLI):
 
     # ---- the trainer -----------------------------------------------------------------------
     def _instantiate_trainer(self, config: dict[str, Any], callbacks: list) -> Any:
-        from lightning.pytorch.callbacks import ProgressBar
+        from lightning.pytorch.callbacks import ProgressBar, WeightAveraging
         from lightning.pytorch.plugins.io import CheckpointIO
 
+        from gmn.train.callbacks import AveragedWeights
         from gmn.train.checkpoints import LatestCheckpoint
         from gmn.train.progress import GmnProgressBar
 
@@ -135,6 +138,11 @@ class GmnCLI(LightningCLI):
         given = config.get("callbacks") or []
         given = list(given) if isinstance(given, (list, tuple)) else [given]
         every = [*given, *callbacks]
+        decay = getattr(getattr(self.model, "algo", None), "ema_decay", 0.0)
+        if decay > 0 and self.subcommand in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
+            # Before LatestCheckpoint: a batch's average is updated before that batch's last.ckpt is written,
+            # so a resume continues the same average (a test or validate run reads the average from the file).
+            callbacks = [*callbacks, AveragedWeights(decay=decay)]
         if not any(isinstance(c, LatestCheckpoint) for c in every):
             callbacks = [*callbacks, LatestCheckpoint()]
         if config.get("enable_progress_bar") is not False and not any(isinstance(c, ProgressBar) for c in every):

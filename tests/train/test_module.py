@@ -172,3 +172,84 @@ def test_validation_can_also_play_greedily(tiny_data, tmp_path):
                          seed=ev.episode_seed, device="cpu", total_episodes=ev.val_episodes,
                          vocabulary=module.config.vocabulary)
     assert sr_greedy == float(res["overall"]["ALL"]["SR"] or 0.0)
+
+
+def test_ema_weights_validate_checkpoint_and_resume_exactly(tiny_data, tmp_path):
+    # algo.ema_decay: θ̄ ← d·θ̄ + (1 − d)·θ after each update (the first copies θ); validation plays θ̄,
+    # every checkpoint's state_dict is θ̄ (with θ kept for a resume), and a resume continues both exactly.
+    import lightning as L
+
+    from gmn.models.checkpoint import load_policy_from_checkpoint
+
+    d = 0.6
+
+    class Record(L.Callback):
+        def __init__(self):
+            self.live, self.validated, self.start = [], [], None
+
+        def on_train_start(self, trainer, pl_module):
+            self.start = [p.detach().clone() for p in pl_module.policy.parameters()]
+
+        def on_train_batch_end(self, trainer, pl_module, *args):
+            self.live.append([p.detach().clone() for p in pl_module.policy.parameters()])
+
+        def on_validation_batch_start(self, trainer, pl_module, *args):
+            self.validated.append([p.detach().clone() for p in pl_module.policy.parameters()])
+
+    def fit(run, steps, ckpt_path=None):
+        cli = lightning_main(["fit", *debug_args(tiny_data, run, "--model.algo.total_env_steps", str(steps),
+                                                 "--model.algo.ema_decay", str(d),
+                                                 "--trainer.val_check_interval", "2")], run=False)
+        rec = Record()
+        cli.trainer.callbacks.append(rec)
+        cli.trainer.fit(cli.model, ckpt_path=ckpt_path)
+        return cli, rec
+
+    cli, rec = fit(tmp_path / "full", 64)  # 4 updates, validations after 2 and 4
+    avg = [p.clone() for p in rec.live[0]]
+    averages = [avg]
+    for live in rec.live[1:]:
+        avg = [d * a + (1 - d) * p for a, p in zip(avg, live)]
+        averages.append(avg)
+    assert len(rec.validated) == 2
+    for got, want in zip(rec.validated, (averages[1], averages[3])):
+        for g, w in zip(got, want):
+            torch.testing.assert_close(g, w, rtol=1e-6, atol=1e-7)
+    assert any((a != p).any() for a, p in zip(averages[3], rec.live[3])), "the average equals the live weights"
+    # the model after fit and the file's policy are θ̄; the file keeps θ for a resume
+    for g, w in zip(cli.model.policy.parameters(), averages[3]):
+        torch.testing.assert_close(g.detach(), w, rtol=1e-6, atol=1e-7)
+    last = cli.trainer.checkpoint_callback.last_model_path
+    saved, _ = load_policy_from_checkpoint(last)
+    for g, w in zip(saved.parameters(), averages[3]):
+        torch.testing.assert_close(g.detach(), w, rtol=1e-6, atol=1e-7)
+    current = torch.load(last, weights_only=False)["current_model_state"]
+    names = [n for n, _ in cli.model.named_parameters()]
+    for n, w in zip(names, rec.live[3]):
+        assert torch.equal(current[n], w)
+
+    # 2 updates, then a resume to 4 (fresh envs, so other trajectories): the resumed run starts from the
+    # file's live weights and goes on averaging from the file's average
+    half, _ = fit(tmp_path / "half", 32)
+    path = half.trainer.checkpoint_callback.last_model_path
+    ckpt = torch.load(path, weights_only=False)
+    resumed, rec2 = fit(tmp_path / "half", 64, path)
+    assert len(rec2.live) == 2
+    avg = [ckpt["state_dict"][n] for n in names]
+    for live in rec2.live:
+        avg = [d * a + (1 - d) * p for a, p in zip(avg, live)]
+    for g, w in zip(resumed.model.policy.parameters(), avg):
+        torch.testing.assert_close(g.detach(), w, rtol=1e-6, atol=1e-7)
+    for g, n in zip(rec2.start, names):  # the resume trains on from the live weights, not the average
+        assert torch.equal(g, ckpt["current_model_state"][n])
+    assert any((ckpt["current_model_state"][n] != ckpt["state_dict"][n]).any() for n in names)
+
+
+def test_ema_decay_must_be_below_one():
+    import pytest
+
+    from gmn.rl.config import AlgoConfig
+
+    for bad in (1.0, -0.1):
+        with pytest.raises(ValueError, match="algo.ema_decay"):
+            AlgoConfig(ema_decay=bad)
