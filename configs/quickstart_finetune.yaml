@@ -46,6 +46,9 @@ model:
     entropy_coef: 0.005
     ppo_epochs: 2
     max_grad_norm: 10.0
+    ema_decay: 0.98                  # validate, keep and test an average of the weights (θ̄ ← 0.98 θ̄ + 0.02 θ per
+                                     # update); five paired seeds on val: greedy +2.4, sampled +0.8 (docs/training.md,
+                                     # "Averaged weights in the PPO stage")
     imitation_coef: 0.0              # no expert labels: at 0.5 their Done at the 1.5 m boundary, which the box
                                      # alone does not show, fought the reward (val 76.0 vs 86.3, docs/training.md)
   env:
