@@ -341,6 +341,18 @@ class RunPlan:
             return False
 
 
+def stale_runs(spec: StudySpec, runs: list[RunPlan]) -> dict[str, str]:
+    """Finished runs whose recorded spec digest is not this spec's (a recipe file, overlay, args or
+    seed changed since): {run name: its digest}. Counting them as done would report results of
+    another experiment under this one; ``run`` refuses an unfinished one the same way."""
+    out = {}
+    for r in runs:
+        recorded = r.info().get("spec_digest")
+        if r.done() and recorded is not None and recorded != spec_digest(spec, r.row, r.seed):
+            out[r.name] = recorded
+    return out
+
+
 def plan(spec: StudySpec) -> list[RunPlan]:
     """Seed-major order (every row at the first seed, then the next seed), so a study cut short
     already holds whole tables at its first seeds."""
@@ -549,18 +561,27 @@ def study(config: str = "configs/studies/ablations.yaml", out: Optional[str] = N
             raise SystemExit(f"gmn study: --rows {rows!r}: expected comma-separated row names of {spec.path}, "
                              f"some of {list(spec.rows)}" + (f"; unknown: {unknown}" if unknown else ""))
     commit = git_commit()
+    stale = stale_runs(spec, runs)
     if dry_run:
         published = set(restore_published(spec, runs, dry=True))  # a new checkout's real run takes these back
         print(f"gmn study {spec.name}: {len(runs)} runs ({len(spec.rows)} rows × {len(spec.seeds)} seeds) in {spec.out}")
         for r in runs:
-            state = ("done" if r.done() else f"done (published in {spec.publish}; taken back on the first run)"
+            state = (f"done with another recipe (digest {stale[r.name]}): a real run refuses it" if r.name in stale
+                     else "done" if r.done() else f"done (published in {spec.publish}; taken back on the first run)"
                      if r.name in published else r.info().get("status", "pending"))
             print(f"  {r.name:<28} {state}")
         print(progress_line(runs, 0, spec.workers) + (f"; {len(published)} more published, taken back on the first run"
-                                                      if published else ""))
-        done = sum(r.done() for r in runs) + len(published)
+                                                      if published else "")
+              + (f"; {len(stale)} of them with another recipe, refused" if stale else ""))
+        done = sum(r.done() and r.name not in stale for r in runs) + len(published)
         return {"out": str(spec.out), "done": done, "total": len(runs), "failed": [], "report": None}
 
+    if stale:
+        raise SystemExit(
+            f"gmn study: {len(stale)} finished run(s) in {spec.out} were made with another recipe, overlays, args "
+            f"or seed ({', '.join(f'{n}: digest {d}' for n, d in stale.items())}; this spec's differ): their results "
+            "are not mixed with this spec's. Move that folder away or give the study a new 'out' "
+            "(or run the recipe they were made with).")
     spec.out.mkdir(parents=True, exist_ok=True)
     lock = (spec.out / ".study.lock").open("a")
     try:  # one study process per folder: two would train the same pending runs into the same folders

@@ -113,13 +113,14 @@ def test_study_runs_the_grid_skips_done_runs_and_reports(tiny_bench, tmp_path, c
     assert out["done"] == 4 and not list((tmp_path / "out").rglob("stage*.log"))
     assert "4 run(s) taken from" in capsys.readouterr().out
 
-    # A changed recipe is refused for a run that started under the old one.
+    # A changed recipe is refused: for the three runs that finished under the old one (before any work),
+    # as for the one that started under it.
     (tmp_path / "out" / "full" / "seed0" / "test_results.json").unlink()
     (pub / "runs" / "full" / "seed0" / "test_results.json").unlink()
     spec = yaml.safe_load(spec_path.read_text())
     spec["args"].append("--model.algo.lr=0.01")
     spec_path.write_text(yaml.safe_dump(spec))
-    with pytest.raises(SystemExit, match="started with another recipe"):
+    with pytest.raises(SystemExit, match=r"3 finished run\(s\) .* another recipe"):
         study(str(spec_path))
 
 
@@ -273,3 +274,27 @@ def test_the_shipped_study_specs_load_and_every_stage_merges(path, tmp_path, mon
             merged = stage_config(spec, i, row, spec.seeds[-1], tmp_path / row)
             assert merged["seed_everything"] == spec.seeds[-1]
             ModelConfig(**merged["model"]["config"])
+
+
+def test_a_finished_run_of_another_recipe_is_refused_not_counted(tmp_path, capsys):
+    # A recipe file changed after a run finished: its results must not count as this spec's.
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(Path(DEBUG).read_text())
+    spec_path = write_spec(tmp_path / "s.yaml", recipe=[str(recipe)], seeds=[0, 1])
+    spec = load_spec(spec_path)
+    for r in plan(spec):  # two finished runs of the recipe as it was
+        r.dir.mkdir(parents=True)
+        (r.dir / "test_results.json").write_text(json.dumps({"ours": {"SR": 50.0}}))
+        (r.dir / "run.json").write_text(json.dumps({"status": "done", "wall_s": 60.0,
+                                                    "spec_digest": spec_digest(spec, r.row, r.seed)}))
+    assert study(str(spec_path), dry_run=True)["done"] == 2
+    recipe.write_text(Path(DEBUG).read_text() + "\n# changed\n")
+    capsys.readouterr()
+    dry = study(str(spec_path), dry_run=True)
+    assert dry["done"] == 0 and "done with another recipe" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"2 finished run\(s\) .* another recipe.*full/seed0: digest"):
+        study(str(spec_path), report=False)
+    for r in plan(spec):  # unfinished now: the run itself refuses the folder, before any work
+        (r.dir / "test_results.json").unlink()
+    with pytest.raises(SystemExit, match="started with another recipe"):
+        study(str(spec_path), report=False)

@@ -5,10 +5,11 @@
 # Unlike the ablation study the recipe is not frozen: it follows the shipped configs, and a changed config
 # changes the runs' digest, so an old run is never mixed in (docs/studies.md, "Nothing mixed").
 # Budget on 2 cores: ≈ 35 min per two seeds side by side (DAgger 24 min, PPO 9, test 2), ≈ 1.6 h for five.
-# Figures of this recipe at five seeds: docs/results/quickstart_fused/ (run there as the equivalent sed copies).
+# Figures of this recipe at five seeds: docs/results/quickstart_ema/ (since the PPO stage's averaged weights,
+# b13dfcc; the study's own run of the recipe before them: docs/results/quickstart_study/).
 name: quickstart_seeds
 out: runs/studies/quickstart_seeds
-publish: docs/results/quickstart_study
+publish: docs/results/quickstart_study_ema   # the recipe with averaged weights (docs/results/quickstart_study: the one before)
 recipe:
   - configs/quickstart.yaml
   - configs/quickstart_finetune.yaml
