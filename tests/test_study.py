@@ -278,6 +278,8 @@ def test_the_shipped_study_specs_load_and_every_stage_merges(path, tmp_path, mon
 
 def test_a_finished_run_of_another_recipe_is_refused_not_counted(tmp_path, capsys):
     # A recipe file changed after a run finished: its results must not count as this spec's.
+    from gmn.study import spec_digest
+
     recipe = tmp_path / "recipe.yaml"
     recipe.write_text(Path(DEBUG).read_text())
     spec_path = write_spec(tmp_path / "s.yaml", recipe=[str(recipe)], seeds=[0, 1])

@@ -20,3 +20,16 @@ def test_two_concurrent_first_uses_of_one_folder_do_not_collide(tmp_path):
     assert generated == [0, 1]  # one process wrote the scene; the other waited and found it done
     assert json.loads((out / "splits.json").read_text())["train"] == ["FloorPlan1"]
     assert (out / "FloorPlan1" / "metadata.json").is_file()
+
+
+def test_a_folder_caught_while_another_process_writes_its_marker_is_ours(tmp_path):
+    # The race the concurrent test hit once: the first process has created the folder and its lock,
+    # and is between writing the marker's temp file and renaming it; the second lists the folder then.
+    from gmn.envs.synth.generate import LOCK, MARKER, claim_output_folder
+
+    out = tmp_path / "bench"
+    out.mkdir()
+    (out / LOCK).touch()
+    (out / f"{MARKER}.12345.tmp").write_text("{}")
+    claim_output_folder(out)  # not refused as a foreign folder
+    assert (out / MARKER).is_file()

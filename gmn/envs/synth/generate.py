@@ -90,7 +90,10 @@ def _generated_by_us(entry: Path) -> bool:
     """An entry the generator writes (for folders made before the marker existed)."""
     name = entry.name
     if entry.is_file():
-        return name in ("splits.json", LOCK) or (name.startswith("episodes_") and name.endswith(".json"))
+        # (the marker's and splits.json's temp files too: a second process can list the folder while
+        # the first is writing its marker, the moment before os.replace)
+        temp = name.endswith(".tmp") and (name.startswith(MARKER + ".") or name.startswith("splits.json."))
+        return temp or name in ("splits.json", LOCK) or (name.startswith("episodes_") and name.endswith(".json"))
     if name.startswith(".FloorPlan") and name.endswith(".tmp"):
         return True
     meta = entry / "metadata.json"
@@ -137,7 +140,7 @@ def generation_lock(root: Path):
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # per process: two first uses may both write the marker
     tmp.write_text(json.dumps(obj))
     os.replace(tmp, path)
 
