@@ -138,7 +138,7 @@ class GmnCLI(LightningCLI):
         given = config.get("callbacks") or []
         given = list(given) if isinstance(given, (list, tuple)) else [given]
         every = [*given, *callbacks]
-        decay = getattr(getattr(self.model, "algo", None), "ema_decay", 0.0)
+        decay = self.model.algo.ema_decay
         if decay > 0 and self.subcommand in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
             # Before LatestCheckpoint: a batch's average is updated before that batch's last.ckpt is written,
             # so a resume continues the same average (a test or validate run reads the average from the file).

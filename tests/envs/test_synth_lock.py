@@ -30,6 +30,6 @@ def test_a_folder_caught_while_another_process_writes_its_marker_is_ours(tmp_pat
     out = tmp_path / "bench"
     out.mkdir()
     (out / LOCK).touch()
-    (out / f"{MARKER}.12345.tmp").write_text("{}")
+    (out / f".{MARKER}.k2x9q1.tmp").write_text("{}")  # atomic_write_text's temp name (mkstemp's suffix)
     claim_output_folder(out)  # not refused as a foreign folder
     assert (out / MARKER).is_file()

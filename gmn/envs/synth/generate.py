@@ -37,6 +37,7 @@ from networkx.readwrite import json_graph
 from tqdm import tqdm
 
 from gmn.data.vocabulary import ROOM_TYPE_OFFSETS, load_vocabulary
+from gmn.io import atomic_write_text
 from gmn.observation import ROI_FEATURES, feature_source
 from gmn.envs.synth.detector import VISIBILITY_DISTANCE, detect, visible_objects
 from gmn.envs.synth.features import Perception, check_runtime, resolve_precision, resolve_runtime
@@ -90,9 +91,9 @@ def _generated_by_us(entry: Path) -> bool:
     """An entry the generator writes (for folders made before the marker existed)."""
     name = entry.name
     if entry.is_file():
-        # (the marker's and splits.json's temp files too: a second process can list the folder while
-        # the first is writing its marker, the moment before os.replace)
-        temp = name.endswith(".tmp") and (name.startswith(MARKER + ".") or name.startswith("splits.json."))
+        # (the marker's and splits.json's temp files of atomic_write_text too: a second process can list
+        # the folder while the first is writing its marker, the moment before os.replace)
+        temp = name.endswith(".tmp") and (name.startswith(f".{MARKER}.") or name.startswith(".splits.json."))
         return temp or name in ("splits.json", LOCK) or (name.startswith("episodes_") and name.endswith(".json"))
     if name.startswith(".FloorPlan") and name.endswith(".tmp"):
         return True
@@ -140,9 +141,7 @@ def generation_lock(root: Path):
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # per process: two first uses may both write the marker
-    tmp.write_text(json.dumps(obj))
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(obj))  # a temp name of its own per call: two first uses may both write the marker
 
 
 def _check_visible(scene: Scene, cells: list[tuple[int, int]]) -> list[int]:
