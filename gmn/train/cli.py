@@ -8,7 +8,7 @@ What it adds to Lightning's CLI (docs/training.md, *Checkpoints and resume*):
 - ``--ckpt_path`` refuses an architecture flag that differs from the checkpoint's, and ``fit``
   continues in the checkpoint's run folder and logs (same CSV version, same W&B run id);
 - ``model.algo.ema_decay > 0`` adds ``AveragedWeights`` (Lightning's ``EMAWeightAveraging``) to a fit (before ``last.ckpt``'s
-  writer, so a resume continues the same average);
+  writer, so a resume continues the same average); a resume without it of a run that had it is refused;
 - ``gmn test`` refuses to report an untrained policy unless ``--allow_untrained true``;
 - a YAML syntax error names the file; field docstrings appear in ``--help``.
 """
@@ -86,8 +86,26 @@ class GmnCLI(LightningCLI):
             if sub == "fit":
                 from gmn.train.checkpoints import read_run_info
 
+                self._check_averaging(ckpt_path)
+
                 self._resume = read_run_info(ckpt_path)
         super()._parse_ckpt_path()  # the architecture (model.config) then comes from the checkpoint
+
+    def _check_averaging(self, ckpt_path: str) -> None:
+        """Refuse to resume a run trained with averaged weights without them: its ``state_dict`` is the
+        average θ̄ and the live θ is ``current_model_state``, which only ``AveragedWeights`` restores, so
+        Lightning alone would go on training from θ̄ (docs/training.md, *Averaged weights*)."""
+        import torch
+
+        if self.config["fit"]["model"]["algo"]["ema_decay"] > 0:
+            return
+        if "current_model_state" in torch.load(ckpt_path, map_location="cpu", weights_only=False, mmap=True):
+            raise ValueError(
+                f"--ckpt_path {ckpt_path}: this run was trained with averaged weights (algo.ema_decay > 0; its "
+                "state_dict is the average, its live weights are current_model_state), but model.algo.ema_decay "
+                "is 0 here, so the resume would train on from the average. Resume with the run's "
+                "--model.algo.ema_decay (its config.yaml has it), or start a new run from the averaged weights "
+                f"with --model.algo.init_weights {ckpt_path} and no --ckpt_path.")
 
     def _check_architecture(self, sub: str, ckpt_path: str) -> None:
         """Refuse a ``model.config`` field set (in a YAML or on the command line) to a value other
@@ -201,6 +219,11 @@ def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:
     with warnings.catch_warnings():
         # gmn passes its own argv as ``args`` on purpose (the `gmn` script dispatches subcommands).
         warnings.filterwarnings("ignore", message="LightningCLI's args parameter")
+        # `gmn test / validate --ckpt_path` of an averaged-weights run: its state_dict is the average, which is
+        # what they should play; the callback that warning asks for only matters to a fit (added there).
+        warnings.filterwarnings("ignore", message=r"Be aware that when using `ckpt_path`, callbacks used to create "
+                                r"the checkpoint need to be provided during `Trainer` instantiation\. Please add the "
+                                r"following callbacks: \['AveragedWeights'\]\.?$")
         return GmnCLI(
             NavigationModule,
             seed_everything_default=0,

@@ -245,6 +245,29 @@ def test_ema_weights_validate_checkpoint_and_resume_exactly(tiny_data, tmp_path)
     assert any((ckpt["current_model_state"][n] != ckpt["state_dict"][n]).any() for n in names)
 
 
+def test_an_averaged_run_resumes_only_with_its_average_and_tests_without_a_warning(tiny_data, tmp_path):
+    # Its state_dict is θ̄ and only AveragedWeights restores the live θ: a resume with ema_decay 0 would
+    # silently train on from the average, so it is refused; a test plays θ̄ and Lightning's note that the
+    # fit's callback is missing is not shown (the callback matters to a fit only).
+    import warnings
+
+    import pytest
+
+    steps = ["--model.algo.total_env_steps", "32"]
+    cli = lightning_main(["fit", *debug_args(tiny_data, tmp_path, *steps, "--model.algo.ema_decay", "0.5")], run=False)
+    cli.trainer.fit(cli.model)
+    last = cli.trainer.checkpoint_callback.last_model_path
+    with pytest.raises(ValueError, match=r"trained with averaged weights .* --model\.algo\.ema_decay"):
+        lightning_main(["fit", *debug_args(tiny_data, tmp_path, "--model.algo.total_env_steps", "64"),
+                        "--ckpt_path", last])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lightning_main(["test", *debug_args(tiny_data, tmp_path / "test", "--model.evaluation.test_episodes_per_room_type",
+                                            "1", "--model.evaluation.runs", "1"), "--ckpt_path", last])
+    assert (tmp_path / "test" / "test_results.json").exists()
+    assert not [w for w in caught if "AveragedWeights" in str(w.message)], [str(w.message) for w in caught]
+
+
 def test_ema_decay_must_be_below_one():
     import pytest
 
