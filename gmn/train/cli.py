@@ -62,6 +62,10 @@ def _plain(x: Any) -> Any:
 class GmnCLI(LightningCLI):
     """LightningCLI with gmn's trainer defaults (YAML keys mirror NavigationModule's signature)."""
 
+    planned_subcommand: str | None = None
+    """With ``run=False`` LightningCLI has no subcommand; ``lightning_main`` records the one the caller
+    will run (``"test"`` in ``gmn quickstart``), so the trainer is built for it."""
+
     def parse_arguments(self, parser, args) -> None:
         self._raw_args = list(args) if isinstance(args, (list, tuple)) else list(sys.argv[1:])
         super().parse_arguments(parser, args)
@@ -157,7 +161,8 @@ class GmnCLI(LightningCLI):
         given = list(given) if isinstance(given, (list, tuple)) else [given]
         every = [*given, *callbacks]
         decay = self.model.algo.ema_decay
-        if decay > 0 and self.subcommand in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
+        sub = self.subcommand or self.planned_subcommand
+        if decay > 0 and sub in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
             # Before LatestCheckpoint: a batch's average is updated before that batch's last.ckpt is written,
             # so a resume continues the same average (a test or validate run reads the average from the file).
             callbacks = [*callbacks, AveragedWeights(decay=decay)]
@@ -206,25 +211,34 @@ class GmnCLI(LightningCLI):
         return out[0] if single else out
 
 
+def ignore_averaged_weights_note() -> None:
+    """Hide (in the current warnings context) Lightning's note that a checkpoint's ``AveragedWeights``
+    callback is missing: a test or validate run of an averaged-weights checkpoint plays its state_dict,
+    the average, as it should; the callback only matters to a fit, which adds it (and a resume without
+    it is refused, ``_check_averaging``)."""
+    warnings.filterwarnings("ignore", message=r"Be aware that when using `ckpt_path`, callbacks used to create "
+                            r"the checkpoint need to be provided during `Trainer` instantiation\. Please add the "
+                            r"following callbacks: \['AveragedWeights'\]\.?$")
+
+
 def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:
     """``args`` as on the command line (``["fit", "--config", ...]``). With ``run=False`` the
     subcommand is dropped and the CLI only parses and instantiates (model, trainer), as tests and
-    ``gmn quickstart`` use it."""
+    ``gmn quickstart`` use it; the trainer is still built for that subcommand (a test's has no
+    ``AveragedWeights``: the checkpoint's state_dict is already the average)."""
     from jsonargparse import set_parsing_settings
 
+    planned = None
     if not run and args and args[0] in ("fit", "validate", "test", "predict"):
-        args = args[1:]
+        planned, args = args[0], args[1:]
     check_config_files(list(args if args is not None else sys.argv[1:]))
     set_parsing_settings(docstring_parse_attribute_docstrings=True)  # field docstrings in --help
     with warnings.catch_warnings():
         # gmn passes its own argv as ``args`` on purpose (the `gmn` script dispatches subcommands).
         warnings.filterwarnings("ignore", message="LightningCLI's args parameter")
-        # `gmn test / validate --ckpt_path` of an averaged-weights run: its state_dict is the average, which is
-        # what they should play; the callback that warning asks for only matters to a fit (added there).
-        warnings.filterwarnings("ignore", message=r"Be aware that when using `ckpt_path`, callbacks used to create "
-                                r"the checkpoint need to be provided during `Trainer` instantiation\. Please add the "
-                                r"following callbacks: \['AveragedWeights'\]\.?$")
-        return GmnCLI(
+        ignore_averaged_weights_note()
+        cli = type("GmnCLI", (GmnCLI,), {"planned_subcommand": planned})  # read while the trainer is built
+        return cli(
             NavigationModule,
             seed_everything_default=0,
             trainer_defaults=TRAINER_DEFAULTS,

@@ -198,6 +198,8 @@ def test_gmn_commands_pass_their_config_flag(monkeypatch, capsys):
 
 def test_quickstart_with_a_finetune_stage_tests_the_finetuned_checkpoint(tiny_data, tmp_path, capsys):
     """``gmn quickstart --finetune F``: F trains from the first run's best checkpoint and F's best is tested."""
+    import warnings
+
     import yaml
 
     from gmn.quickstart import quickstart
@@ -215,8 +217,14 @@ def test_quickstart_with_a_finetune_stage_tests_the_finetuned_checkpoint(tiny_da
         return str(path)
 
     first = write("first", {"total_env_steps": 64})
-    second = write("second", {"algorithm": "ppo", "total_env_steps": 32, "init_weights": "set/by/quickstart.ckpt"})
-    results = quickstart(first, finetune=second)
+    # with averaged weights, as the shipped fine-tune: its test plays the average without Lightning's
+    # missing-callback note
+    second = write("second", {"algorithm": "ppo", "total_env_steps": 32, "init_weights": "set/by/quickstart.ckpt",
+                              "ema_decay": 0.5})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = quickstart(first, finetune=second)
+    assert not [w for w in caught if "AveragedWeights" in str(w.message) or "WeightAveraging" in str(w.message)], [str(w.message)[:150] for w in caught]
     out = capsys.readouterr().out
     assert "fine-tuning" in out and str(tmp_path / "first") in out  # the first run's checkpoint is the start
     assert str(tmp_path / "second") in results["checkpoint"]  # the fine-tune's checkpoint was tested

@@ -265,7 +265,7 @@ def test_an_averaged_run_resumes_only_with_its_average_and_tests_without_a_warni
         lightning_main(["test", *debug_args(tiny_data, tmp_path / "test", "--model.evaluation.test_episodes_per_room_type",
                                             "1", "--model.evaluation.runs", "1"), "--ckpt_path", last])
     assert (tmp_path / "test" / "test_results.json").exists()
-    assert not [w for w in caught if "AveragedWeights" in str(w.message)], [str(w.message) for w in caught]
+    assert not [w for w in caught if "AveragedWeights" in str(w.message) or "WeightAveraging" in str(w.message)], [str(w.message) for w in caught]
 
 
 def test_ema_decay_must_be_below_one():
