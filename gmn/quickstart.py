@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import json
 import time
-import warnings
 from pathlib import Path
 
 
@@ -52,7 +51,7 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
     from gmn.eval.run_results import failures_table, format_results
     from gmn.io import atomic_write_text
     from gmn.train.callbacks import LearningCurve
-    from gmn.train.cli import ignore_averaged_weights_note, lightning_main
+    from gmn.train.cli import lightning_main
 
     for name in (config, finetune):
         if name is not None and not Path(name).is_file():
@@ -65,11 +64,9 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
         best, run_dir = _fit(["--config", finetune, "--model.algo.init_weights", best])
         tested = finetune
     t_fit = time.perf_counter() - t0
-    cli2 = lightning_main(["test", "--config", tested, "--trainer.logger", "false"], run=False)
-    with warnings.catch_warnings():
-        ignore_averaged_weights_note()
-        cli2.trainer.test(cli2.model, ckpt_path=best)
-    results = json.loads((Path(cli2.trainer.default_root_dir) / "test_results.json").read_text())
+    # exactly `gmn test --config <tested> --ckpt_path <best>` (a test trainer: the checkpoint's average is played)
+    tester = lightning_main(["test", "--config", tested, "--trainer.logger", "false", "--ckpt_path", best]).trainer
+    results = json.loads((Path(tester.default_root_dir) / "test_results.json").read_text())
     final = run_dir / "test_results.json"
     atomic_write_text(final, json.dumps(results, indent=2))
     t_total = time.perf_counter() - t0

@@ -62,10 +62,6 @@ def _plain(x: Any) -> Any:
 class GmnCLI(LightningCLI):
     """LightningCLI with gmn's trainer defaults (YAML keys mirror NavigationModule's signature)."""
 
-    planned_subcommand: str | None = None
-    """With ``run=False`` LightningCLI has no subcommand; ``lightning_main`` records the one the caller
-    will run (``"test"`` in ``gmn quickstart``), so the trainer is built for it."""
-
     def parse_arguments(self, parser, args) -> None:
         self._raw_args = list(args) if isinstance(args, (list, tuple)) else list(sys.argv[1:])
         super().parse_arguments(parser, args)
@@ -86,24 +82,22 @@ class GmnCLI(LightningCLI):
         if ckpt_path:
             if not Path(ckpt_path).is_file():
                 raise ValueError(f"--ckpt_path {ckpt_path}: no such file")
-            self._check_architecture(sub, ckpt_path)
+            import torch
+
+            ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False, mmap=True)  # read once for both checks
+            self._check_architecture(sub, ckpt_path, ckpt)
             if sub == "fit":
                 from gmn.train.checkpoints import read_run_info
 
-                self._check_averaging(ckpt_path)
-
+                self._check_averaging(ckpt_path, ckpt)
                 self._resume = read_run_info(ckpt_path)
         super()._parse_ckpt_path()  # the architecture (model.config) then comes from the checkpoint
 
-    def _check_averaging(self, ckpt_path: str) -> None:
+    def _check_averaging(self, ckpt_path: str, ckpt: dict) -> None:
         """Refuse to resume a run trained with averaged weights without them: its ``state_dict`` is the
         average θ̄ and the live θ is ``current_model_state``, which only ``AveragedWeights`` restores, so
         Lightning alone would go on training from θ̄ (docs/training.md, *Averaged weights*)."""
-        import torch
-
-        if self.config["fit"]["model"]["algo"]["ema_decay"] > 0:
-            return
-        if "current_model_state" in torch.load(ckpt_path, map_location="cpu", weights_only=False, mmap=True):
+        if self.config["fit"]["model"]["algo"]["ema_decay"] == 0 and "current_model_state" in ckpt:
             raise ValueError(
                 f"--ckpt_path {ckpt_path}: this run was trained with averaged weights (algo.ema_decay > 0; its "
                 "state_dict is the average, its live weights are current_model_state), but model.algo.ema_decay "
@@ -111,14 +105,12 @@ class GmnCLI(LightningCLI):
                 "--model.algo.ema_decay (its config.yaml has it), or start a new run from the averaged weights "
                 f"with --model.algo.init_weights {ckpt_path} and no --ckpt_path.")
 
-    def _check_architecture(self, sub: str, ckpt_path: str) -> None:
+    def _check_architecture(self, sub: str, ckpt_path: str, ckpt: dict) -> None:
         """Refuse a ``model.config`` field set (in a YAML or on the command line) to a value other
         than the checkpoint's: LightningCLI would silently replace it with the checkpoint's."""
-        import torch
-
         from gmn.models.config import ModelConfig
 
-        hp = torch.load(ckpt_path, map_location="cpu", weights_only=False, mmap=True).get("hyper_parameters") or {}
+        hp = ckpt.get("hyper_parameters") or {}
         saved = hp.get("config")
         if not isinstance(saved, dict):
             return
@@ -161,8 +153,7 @@ class GmnCLI(LightningCLI):
         given = list(given) if isinstance(given, (list, tuple)) else [given]
         every = [*given, *callbacks]
         decay = self.model.algo.ema_decay
-        sub = self.subcommand or self.planned_subcommand
-        if decay > 0 and sub in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
+        if decay > 0 and self.subcommand in (None, "fit") and not any(isinstance(c, WeightAveraging) for c in every):
             # Before LatestCheckpoint: a batch's average is updated before that batch's last.ckpt is written,
             # so a resume continues the same average (a test or validate run reads the average from the file).
             callbacks = [*callbacks, AveragedWeights(decay=decay)]
@@ -211,34 +202,24 @@ class GmnCLI(LightningCLI):
         return out[0] if single else out
 
 
-def ignore_averaged_weights_note() -> None:
-    """Hide (in the current warnings context) Lightning's note that a checkpoint's ``AveragedWeights``
-    callback is missing: a test or validate run of an averaged-weights checkpoint plays its state_dict,
-    the average, as it should; the callback only matters to a fit, which adds it (and a resume without
-    it is refused, ``_check_averaging``)."""
-    warnings.filterwarnings("ignore", message=r"Be aware that when using `ckpt_path`, callbacks used to create "
-                            r"the checkpoint need to be provided during `Trainer` instantiation\. Please add the "
-                            r"following callbacks: \['AveragedWeights'\]\.?$")
-
-
 def lightning_main(args: list[str] | None = None, run: bool = True) -> GmnCLI:
     """``args`` as on the command line (``["fit", "--config", ...]``). With ``run=False`` the
-    subcommand is dropped and the CLI only parses and instantiates (model, trainer), as tests and
-    ``gmn quickstart`` use it; the trainer is still built for that subcommand (a test's has no
-    ``AveragedWeights``: the checkpoint's state_dict is already the average)."""
+    subcommand is dropped and the CLI only parses and instantiates (model, trainer), as tests use it."""
     from jsonargparse import set_parsing_settings
 
-    planned = None
     if not run and args and args[0] in ("fit", "validate", "test", "predict"):
-        planned, args = args[0], args[1:]
+        args = args[1:]
     check_config_files(list(args if args is not None else sys.argv[1:]))
     set_parsing_settings(docstring_parse_attribute_docstrings=True)  # field docstrings in --help
     with warnings.catch_warnings():
         # gmn passes its own argv as ``args`` on purpose (the `gmn` script dispatches subcommands).
         warnings.filterwarnings("ignore", message="LightningCLI's args parameter")
-        ignore_averaged_weights_note()
-        cli = type("GmnCLI", (GmnCLI,), {"planned_subcommand": planned})  # read while the trainer is built
-        return cli(
+        # `gmn test / validate --ckpt_path` of an averaged-weights run play its state_dict, the average, as they
+        # should; the callback Lightning asks for only matters to a fit, which adds it (_instantiate_trainer).
+        warnings.filterwarnings("ignore", message=r"Be aware that when using `ckpt_path`, callbacks used to create "
+                                r"the checkpoint need to be provided during `Trainer` instantiation\. Please add the "
+                                r"following callbacks: \['AveragedWeights'\]\.?$")
+        return GmnCLI(
             NavigationModule,
             seed_everything_default=0,
             trainer_defaults=TRAINER_DEFAULTS,
