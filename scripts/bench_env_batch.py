@@ -15,64 +15,50 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 import yaml
 
-from gmn.models.build import build_policy
 from gmn.models.config import ModelConfig
-from gmn.rl import update as upd
-from gmn.rl.config import AlgoConfig
-from gmn.rl.rollout import RolloutCollector
 from gmn.rl.vec_env import make_vector_env
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_train import _Runner  # noqa: E402  (the training step bench_train times, reused)
 
 STEPS = 16  # the quickstart's rollout_steps
 
 
 def bench(config: ModelConfig, data_dir: str, num_envs: int, iters: int) -> dict:
-    torch.manual_seed(0)
-    policy = build_policy(config)
-    envs = make_vector_env({"data_dir": data_dir, "split": "train", "max_steps": 30}, num_envs, seed=0)
-    col = RolloutCollector(envs, policy, STEPS, "cpu", seed=0)
-    opt = torch.optim.Adam(policy.parameters(), lr=1e-4, fused=True)
-    algo = AlgoConfig(algorithm="dagger", imitation_coef=1.0, imitation_target="optimal_set",
-                      num_envs=num_envs, rollout_steps=STEPS)
+    # bench_train's "new (DAgger, 0 replay)" runner: one rollout (expert mix 0.5) and one DAgger update
+    runner = _Runner(config, data_dir, num_envs, STEPS, old=False, dagger_replay=0)
     rng = np.random.default_rng(0)
     alone = make_vector_env({"data_dir": data_dir, "split": "train", "max_steps": 30}, num_envs, seed=1)
     for _ in range(300):  # the vector env alone, warmed until its envs have met their scenes
         alone.step(rng.integers(0, config.num_actions, num_envs))
-    t_env, t_step, t_roll, t_upd = [], [], [], []
+    t_env, t_step = [], []
     for i in range(iters + 3):
-        t0 = time.perf_counter()
-        st, next_value, next_done, _ = col.collect(expert_mix=0.5)
-        t1 = time.perf_counter()
-        _, ret = upd.advantages(st, next_value, next_done, algo)
-        loss = upd.dagger_step(policy, st, ret, algo)[0].loss
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        t2 = time.perf_counter()
+        runner.iteration(record=i >= 3)
+        obs = {k: v[0] for k, v in runner.col.storage.obs.items()}  # the rollout's first observations
         with torch.no_grad():
-            obs, state = {k: v[0] for k, v in st.obs.items()}, policy.initial_state(num_envs)
-            t3 = time.perf_counter()
+            state = runner.policy.initial_state(num_envs)
+            t0 = time.perf_counter()
             for _ in range(10):
-                policy.step(obs, state)
-            t4 = time.perf_counter()
-        t5 = time.perf_counter()
+                runner.policy.step(obs, state)
+            t1 = time.perf_counter()
         for _ in range(STEPS):
             alone.step(rng.integers(0, config.num_actions, num_envs))
-        t6 = time.perf_counter()
+        t2 = time.perf_counter()
         if i >= 3:
-            t_roll.append(t1 - t0)
-            t_upd.append(t2 - t1)
-            t_step.append((t4 - t3) / 10)
-            t_env.append((t6 - t5) / STEPS)
-    envs.close()
+            t_step.append((t1 - t0) / 10)
+            t_env.append((t2 - t1) / STEPS)
+    runner.envs.close()
     alone.close()
     n = num_envs * STEPS
-    roll, update = statistics.median(t_roll), statistics.median(t_upd)
+    roll, update = statistics.median(runner.t_roll), statistics.median(runner.t_upd)
     return {"E": num_envs, "env_ms": 1e3 * statistics.median(t_env), "step_ms": 1e3 * statistics.median(t_step),
             "rollout_sps": n / roll, "update_ms": 1e3 * update, "update_sps": n / update,
             "one": n / (roll + update), "two": n / (roll + 2 * update)}
