@@ -87,6 +87,11 @@ class ModelConfig:
     ResNet map and the previous step's (state ``prev_view``). Without it a greedy policy that walks
     into an obstacle sees the same input every step and repeats MoveAhead until the step limit
     (docs/training.md, *The greedy collapse*)."""
+    distance_head: bool = False
+    """Not in the paper: a linear head on the LSTM output that predicts how many steps the target
+    is away (training only, weighted by ``algo.distance_coef``; ``step`` and the export never use
+    it). *Why*: the policy's premature Dones come where the target is seen but still far, which
+    the box alone does not tell (docs/training.md, *An auxiliary distance head*)."""
 
     def __post_init__(self) -> None:
         def need(cond: bool, name: str, expected: str) -> None:

@@ -117,6 +117,8 @@ class GraphMambaNavPolicy(nn.Module):
         self.lstm = nn.LSTM(config.fusion_channels * RESNET_CELLS, config.lstm_hidden, num_layers=config.lstm_layers)
         self.actor = nn.Linear(config.lstm_hidden, config.num_actions)
         self.critic = nn.Sequential(nn.Linear(config.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 1))
+        if config.distance_head:  # training only: forward_sequence(features=True) feeds it (ModelConfig)
+            self.distance_head = nn.Linear(config.lstm_hidden, 1)
 
     # -- state -----------------------------------------------------------------------------------
     def initial_state(self, batch_size: int, device=None) -> PolicyState:
@@ -163,13 +165,15 @@ class GraphMambaNavPolicy(nn.Module):
 
     # -- sequences (the update) -------------------------------------------------------------------
     def forward_sequence(
-        self, obs_seq: dict[str, Tensor], actions: Tensor, dones: Tensor, state0: PolicyState
-    ) -> tuple[Tensor, Tensor, PolicyState]:
+        self, obs_seq: dict[str, Tensor], actions: Tensor, dones: Tensor, state0: PolicyState, features: bool = False
+    ) -> tuple[Tensor, Tensor, PolicyState] | tuple[Tensor, Tensor, PolicyState, Tensor]:
         """Replay a rollout. obs_seq: dict of (L, B, ...); actions (L, B) int64 taken at each step;
         dones (L, B) float, 1 where a new episode starts at step t (state reset before step t).
 
         Returns logits (L, B, A), values (L, B) and the state after the last step (including the
         last action). Equals: for t: reset(dones[t]); step(obs[t]); with_action(actions[t]).
+        ``features=True`` also returns the LSTM output (L, B, H) that the heads read (for
+        auxiliary heads such as ``distance_head``).
         """
         validate_obs(obs_seq, self.num_nodes, lead=2)
         length, batch = obs_seq["target"].shape
@@ -207,6 +211,8 @@ class GraphMambaNavPolicy(nn.Module):
         logits = self.actor(out)  # (L, B, A)
         values = self.critic(out).squeeze(-1)  # (L, B)
         final = PolicyState(h.transpose(0, 1), c.transpose(0, 1), memory, valid, conv, ssm, one_hot[-1], prev_view)
+        if features:
+            return logits, values, final, out
         return logits, values, final
 
     def forward_sequence_steps(

@@ -49,6 +49,13 @@ class AlgoConfig:
     false_done_coef: float = 0.0
     """dagger: weight of −log(1 − π(Done)) on states where Done is wrong (a premature Done fails
     the episode, a late one costs a step); 0: off. ``policy_loss`` includes it."""
+    distance_coef: float = 0.0
+    """Weight of an auxiliary loss: the squared error of ``model.config.distance_head``'s
+    prediction of the steps left to the target (the offline graph's shortest-path distance from
+    each visited state, capped at ``distance_cap`` and divided by it). Any algorithm; needs the
+    head. 0: off (docs/training.md, *An auxiliary distance head*)."""
+    distance_cap: int = 10
+    """Distances beyond this many steps count as this many (the target is far: how far matters less)."""
     expert_mix_start: float = 1.0
     """dagger: β at the start, the probability that an env takes the expert's action at a step."""
     expert_mix_end: float = 0.0
@@ -100,6 +107,10 @@ class AlgoConfig:
             raise ValueError(f"algo.imitation_target={self.imitation_target!r}: expected 'action' or 'optimal_set'")
         if self.false_done_coef < 0:
             raise ValueError(f"algo.false_done_coef={self.false_done_coef!r}: expected >= 0")
+        if self.distance_coef < 0:
+            raise ValueError(f"algo.distance_coef={self.distance_coef!r}: expected >= 0")
+        if self.distance_cap < 1:
+            raise ValueError(f"algo.distance_cap={self.distance_cap!r}: expected an integer >= 1")
         if self.imitation_coef < 0:
             raise ValueError(f"algo.imitation_coef={self.imitation_coef!r}: expected >= 0")
         if self.dagger_replay < 0:

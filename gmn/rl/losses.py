@@ -15,6 +15,7 @@ class LossTerms(NamedTuple):
     entropy: torch.Tensor
     approx_kl: torch.Tensor  # 0 for A2C
     clip_fraction: torch.Tensor  # 0 for A2C
+    distance: torch.Tensor | None = None  # the auxiliary distance loss, when algo.distance_coef > 0
 
 
 def a2c_loss(
@@ -122,3 +123,12 @@ def dagger_loss(
     entropy = Categorical(logits=logits).entropy().mean().detach()
     zero = torch.zeros((), device=logits.device)
     return LossTerms(imitation_coef * ce + value_coef * value, ce, value, entropy, zero, zero)
+
+
+def distance_loss(pred: torch.Tensor, distance: torch.Tensor, cap: int) -> torch.Tensor:
+    """Squared error of the distance head: pred (S, E) against min(distance − 1, cap) / cap, the
+    steps left to the target (``distance`` is the shortest path in nodes, 1 at a goal state; −1:
+    unknown, left out) -> scalar mean over the known states (0 if none)."""
+    known = (distance >= 1).float()
+    target = (distance - 1).clamp(0, cap).float() / cap
+    return (((pred.float() - target) ** 2) * known).sum() / known.sum().clamp_min(1.0)

@@ -36,20 +36,21 @@ class RolloutCollector:
         self.storage = RolloutStorage(num_steps, self.num_envs, _obs_spec(envs.single_observation_space), device)
         obs, infos = envs.reset(seed=seed)
         self.next_obs = self._to_tensors(obs)
-        self.next_expert, self.next_mask = self._expert(infos)
+        self.next_expert, self.next_mask, self.next_distance = self._expert(infos)
         self.next_done = torch.ones(self.num_envs, device=device)  # every env starts an episode
         self.state = policy.initial_state(self.num_envs, device=device)
         self.generator = torch.Generator(device="cpu").manual_seed(seed)
 
-    def _expert(self, infos: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(E,) the shortest-path expert's action at each env's current observation (-1: none given)
-        and (E,) the bit masks of all optimal actions there (0: none given)."""
-        if "expert_action" not in infos:
-            none = torch.full((self.num_envs,), -1, dtype=torch.long, device=self.device)
-            return none, torch.zeros_like(none)
-        def get(key):
+    def _expert(self, infos: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(E,) the shortest-path expert's action at each env's current observation (-1: none given),
+        (E,) the bit masks of all optimal actions there (0: none given) and (E,) the shortest-path
+        length to the target in nodes (info ``distance``; -1: none given or unreachable)."""
+        none = torch.full((self.num_envs,), -1, dtype=torch.long, device=self.device)
+        def get(key, default):
+            if key not in infos:
+                return default
             return torch.as_tensor(np.asarray(infos[key], dtype=np.int64), device=self.device)
-        return get("expert_action"), get("expert_mask")
+        return get("expert_action", none), get("expert_mask", torch.zeros_like(none)), get("distance", none)
 
     def _to_tensors(self, obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
         return {k: torch.as_tensor(np.asarray(v), device=self.device) for k, v in obs.items()}
@@ -71,7 +72,7 @@ class RolloutCollector:
             logits, value, state = self.policy.step(obs_t, state)
             probs = torch.softmax(logits.float().cpu(), dim=-1)
             action = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)  # (E,)
-            expert_t, mask_t = self.next_expert, self.next_mask
+            expert_t, mask_t, distance_t = self.next_expert, self.next_mask, self.next_distance
             if expert_mix > 0.0:
                 expert_cpu = expert_t.cpu()
                 use = (torch.rand(self.num_envs, generator=self.generator) < expert_mix) & (expert_cpu >= 0)
@@ -81,8 +82,8 @@ class RolloutCollector:
             state = state.with_action(action)
             obs, reward, terminated, truncated, infos = self.envs.step(action.cpu().numpy())
             st.insert(t, obs_t, done_t, action, logp.to(self.device), value,
-                      torch.as_tensor(reward, dtype=torch.float32, device=self.device), expert_t, mask_t)
-            self.next_expert, self.next_mask = self._expert(infos)
+                      torch.as_tensor(reward, dtype=torch.float32, device=self.device), expert_t, mask_t, distance_t)
+            self.next_expert, self.next_mask, self.next_distance = self._expert(infos)
             self.next_obs = self._to_tensors(obs)
             self.next_done = torch.as_tensor(np.logical_or(terminated, truncated), dtype=torch.float32, device=self.device)
             episodes.extend(finished_episodes(infos))

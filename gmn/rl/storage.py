@@ -36,11 +36,13 @@ class RolloutStorage:
         self.dones = torch.zeros((s, e), device=device)  # 1: obs[t] starts a new episode
         self.expert = torch.zeros((s, e), dtype=torch.long, device=device)  # the expert's action at obs[t]
         self.expert_mask = torch.zeros((s, e), dtype=torch.long, device=device)  # bit a: a is optimal at obs[t]
+        self.distance = torch.full((s, e), -1, dtype=torch.long, device=device)  # nodes to the target from obs[t], -1: unknown
         self.state0: PolicyState | None = None
 
     def insert(self, t: int, obs: dict[str, torch.Tensor], done: torch.Tensor, action: torch.Tensor,
                logp: torch.Tensor, value: torch.Tensor, reward: torch.Tensor,
-               expert: torch.Tensor | None = None, expert_mask: torch.Tensor | None = None) -> None:
+               expert: torch.Tensor | None = None, expert_mask: torch.Tensor | None = None,
+               distance: torch.Tensor | None = None) -> None:
         for k, v in obs.items():
             self.obs[k][t] = v
         self.dones[t] = done
@@ -52,13 +54,15 @@ class RolloutStorage:
             self.expert[t] = expert
         if expert_mask is not None:
             self.expert_mask[t] = expert_mask
+        if distance is not None:
+            self.distance[t] = distance
 
     def snapshot(self) -> "RolloutStorage":
         """A copy that the next rollout does not overwrite (for DAgger's replay of past rollouts)."""
         new = RolloutStorage.__new__(RolloutStorage)
         new.__dict__.update({k: v for k, v in self.__dict__.items()})
         new.obs = {k: v.clone() for k, v in self.obs.items()}
-        for name in ("actions", "logp", "values", "rewards", "dones", "expert", "expert_mask"):
+        for name in ("actions", "logp", "values", "rewards", "dones", "expert", "expert_mask", "distance"):
             setattr(new, name, getattr(self, name).clone())
         new.state0 = self.state0.clone()
         return new
@@ -73,5 +77,6 @@ class RolloutStorage:
             "dones": self.dones[:, envs],
             "expert": self.expert[:, envs],
             "expert_mask": self.expert_mask[:, envs],
+            "distance": self.distance[:, envs],
             "state0": self.state0.index(envs),
         }

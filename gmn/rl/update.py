@@ -12,13 +12,29 @@ import torch
 
 from gmn.rl.config import AlgoConfig
 from gmn.rl.gae import gae
-from gmn.rl.losses import LossTerms, a2c_loss, dagger_loss, imitation_loss, ppo_loss
+from gmn.rl.losses import LossTerms, a2c_loss, dagger_loss, distance_loss, imitation_loss, ppo_loss
 from gmn.rl.storage import RolloutStorage
 
 
 def advantages(storage: RolloutStorage, next_value: torch.Tensor, next_done: torch.Tensor,
                algo: AlgoConfig) -> tuple[torch.Tensor, torch.Tensor]:
     return gae(storage.rewards, storage.values, storage.dones, next_value, next_done, algo.gamma, algo.gae_lambda)
+
+
+def _replay(policy, obs, actions, dones, state0, algo: AlgoConfig):
+    """``forward_sequence``, with the LSTM output too when the distance loss needs it (else None)."""
+    if algo.distance_coef > 0:
+        return policy.forward_sequence(obs, actions, dones, state0, features=True)
+    return (*policy.forward_sequence(obs, actions, dones, state0), None)
+
+
+def _with_distance(terms: LossTerms, policy, out: torch.Tensor | None, distance: torch.Tensor,
+                   algo: AlgoConfig) -> LossTerms:
+    """``algo.distance_coef`` > 0: add the distance head's auxiliary loss (any algorithm)."""
+    if out is None:
+        return terms
+    d = distance_loss(policy.distance_head(out).squeeze(-1), distance, algo.distance_cap)
+    return terms._replace(loss=terms.loss + algo.distance_coef * d, distance=d.detach())
 
 
 def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tensor, algo: AlgoConfig,
@@ -28,9 +44,10 @@ def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tens
     The replay error — max |logπ_replay − logπ_rollout| — is 0 up to float error when the sequence
     replay matches the rollout; it is logged so a drift between step and forward_sequence shows.
     """
-    logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
+    logits, values, _, out = _replay(policy, storage.obs, storage.actions, storage.dones, storage.state0, algo)
     terms = a2c_loss(logits, values, storage.actions, adv, ret, algo.entropy_coef, algo.value_coef)
     terms = _with_imitation(terms, logits, storage.expert, storage.expert_mask, algo)
+    terms = _with_distance(terms, policy, out, storage.distance, algo)
     with torch.no_grad():
         logp = torch.log_softmax(logits.float(), -1).gather(-1, storage.actions.unsqueeze(-1)).squeeze(-1)
         err = (logp - storage.logp).abs().max()
@@ -50,10 +67,11 @@ def dagger_step(policy, storage: RolloutStorage, ret: torch.Tensor, algo: AlgoCo
     """Replay the rollout and return (DAgger loss terms, agreement): the fraction of visited states
     where the policy's argmax is the expert's action (with ``imitation_target='optimal_set'``: one
     of the optimal actions) — the greedy policy's imitation accuracy."""
-    logits, values, _ = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0)
+    logits, values, _, out = _replay(policy, storage.obs, storage.actions, storage.dones, storage.state0, algo)
     mask = storage.expert_mask if algo.imitation_target == "optimal_set" else None
     terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef, mask,
                         algo.false_done_coef)
+    terms = _with_distance(terms, policy, out, storage.distance, algo)
     with torch.no_grad():
         greedy = logits.argmax(-1)
         if mask is None:
@@ -75,7 +93,8 @@ def ppo_minibatches(storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tenso
 
 
 def ppo_step(policy, mb: dict, algo: AlgoConfig) -> LossTerms:
-    logits, values, _ = policy.forward_sequence(mb["obs"], mb["actions"], mb["dones"], mb["state0"])
+    logits, values, _, out = _replay(policy, mb["obs"], mb["actions"], mb["dones"], mb["state0"], algo)
     terms = ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
                      algo.ppo_clip, algo.entropy_coef, algo.value_coef)
-    return _with_imitation(terms, logits, mb["expert"], mb["expert_mask"], algo)
+    terms = _with_imitation(terms, logits, mb["expert"], mb["expert_mask"], algo)
+    return _with_distance(terms, policy, out, mb["distance"], algo)

@@ -54,6 +54,9 @@ class NavigationModule(L.LightningModule):
         evaluation: EvalConfig = EvalConfig(),
     ) -> None:
         super().__init__()
+        if algo.distance_coef > 0 and not config.distance_head:
+            raise ValueError(f"algo.distance_coef={algo.distance_coef!r} needs the head it trains: set "
+                             "model.config.distance_head: true (or algo.distance_coef: 0)")
         self.config, self.algo, self.env_cfg, self.eval_cfg = config, algo, env, evaluation
         # Only the architecture goes into Lightning's hparams: LightningCLI re-applies checkpoint hparams
         # over the command line on `--ckpt_path`, and a resumed run must keep its model but may change
@@ -231,6 +234,8 @@ class NavigationModule(L.LightningModule):
         log = {"env_steps": float(self.env_steps), "train/loss": terms.loss.detach(), "train/policy_loss": terms.policy.detach(),
                "train/value_loss": terms.value.detach(), "train/entropy": terms.entropy.detach(),
                "train/grad_norm": grad_norm, "train/reward": storage.rewards.sum(0).mean()}
+        if terms.distance is not None:
+            log["train/distance_loss"] = terms.distance
         self.log_dict(log, on_step=True)
         self.log("sps", sps, on_step=True, prog_bar=True)
         self.log("steps", float(self.env_steps), on_step=True, prog_bar=True)
