@@ -91,7 +91,7 @@ class ModelConfig:
     """Not in the paper: a linear head on the LSTM output that predicts how many steps the target
     is away (training only, weighted by ``algo.distance_coef``; ``step`` and the export never use
     it). *Why*: the policy's premature Dones come where the target is seen but still far, which
-    the box alone does not tell (docs/training.md, *An auxiliary distance head*)."""
+    the box alone does not tell (docs/training.md, *A wider model and an auxiliary distance head*)."""
 
     def __post_init__(self) -> None:
         def need(cond: bool, name: str, expected: str) -> None:

@@ -53,7 +53,7 @@ class AlgoConfig:
     """Weight of an auxiliary loss: the squared error of ``model.config.distance_head``'s
     prediction of the steps left to the target (the offline graph's shortest-path distance from
     each visited state, capped at ``distance_cap`` and divided by it). Any algorithm; needs the
-    head. 0: off (docs/training.md, *An auxiliary distance head*)."""
+    head. 0: off (docs/training.md, *A wider model and an auxiliary distance head*)."""
     distance_cap: int = 10
     """Distances beyond this many steps count as this many (the target is far: how far matters less)."""
     expert_mix_start: float = 1.0
