@@ -60,16 +60,11 @@ def test_rollout_with_full_expert_mix_takes_the_expert_actions(tiny_bench, tiny_
         envs.close()
 
 
-def test_dagger_update_fits_the_expert(tiny_bench, tiny_config):
+def test_dagger_update_fits_the_expert(expert_rollout, tiny_config):
     """DAgger updates on one fixed rollout lower the CE and raise the greedy agreement with the expert."""
     torch.manual_seed(0)
     policy = build_policy(tiny_config).eval()
-    envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
-    try:
-        col = RolloutCollector(envs, policy, 12, "cpu", seed=0)
-        st, next_value, next_done, _ = col.collect(expert_mix=1.0)
-    finally:
-        envs.close()
+    st, next_value, next_done, _ = expert_rollout(policy)
     algo = AlgoConfig(algorithm="dagger", imitation_coef=1.0, num_envs=2, rollout_steps=12)
     _, ret = upd.advantages(st, next_value, next_done, algo)
     opt = torch.optim.Adam(policy.parameters(), lr=1e-2)

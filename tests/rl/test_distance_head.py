@@ -12,8 +12,6 @@ from gmn.observation import DONE
 from gmn.rl import update as upd
 from gmn.rl.config import AlgoConfig
 from gmn.rl.losses import distance_loss
-from gmn.rl.rollout import RolloutCollector
-from gmn.rl.vec_env import make_vector_env
 
 
 def test_distance_loss_caps_scales_and_skips_unknown_states():
@@ -25,14 +23,8 @@ def test_distance_loss_caps_scales_and_skips_unknown_states():
     assert distance_loss(pred, torch.full((1, 4), -1), cap=10) == 0.0  # nothing known: no loss
 
 
-def test_rollouts_store_each_visited_states_distance(tiny_bench, tiny_config):
-    policy = build_policy(tiny_config).eval()
-    envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
-    try:
-        col = RolloutCollector(envs, policy, 12, "cpu", seed=0)
-        st, _, _, _ = col.collect(expert_mix=1.0)  # the expert walks: one node closer per move
-    finally:
-        envs.close()
+def test_rollouts_store_each_visited_states_distance(expert_rollout, tiny_config):
+    st, _, _, _ = expert_rollout(build_policy(tiny_config).eval())  # the expert walks: one node closer per move
     assert (st.distance >= 1).all()
     assert (st.distance[st.expert == DONE] == 1).all() and (st.distance[st.expert != DONE] > 1).all()
     for t in range(st.num_steps - 1):
@@ -40,15 +32,10 @@ def test_rollouts_store_each_visited_states_distance(tiny_bench, tiny_config):
         assert torch.equal(st.distance[t + 1][moved], st.distance[t][moved] - 1)
 
 
-def test_distance_head_learns_and_is_only_trained_when_weighted(tiny_bench, tiny_config):
+def test_distance_head_learns_and_is_only_trained_when_weighted(expert_rollout, tiny_config):
     torch.manual_seed(0)
     policy = build_policy(dataclasses.replace(tiny_config, distance_head=True)).eval()
-    envs = make_vector_env({"data_dir": str(tiny_bench), "split": "train", "max_steps": 12}, 2, seed=0)
-    try:
-        col = RolloutCollector(envs, policy, 12, "cpu", seed=0)
-        st, next_value, next_done, _ = col.collect(expert_mix=1.0)
-    finally:
-        envs.close()
+    st, next_value, next_done, _ = expert_rollout(policy)
     off = AlgoConfig(algorithm="dagger", imitation_coef=1.0, num_envs=2, rollout_steps=12)
     _, ret = upd.advantages(st, next_value, next_done, off)
     terms, _ = upd.dagger_step(policy, st, ret, off)
