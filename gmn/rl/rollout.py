@@ -45,12 +45,11 @@ class RolloutCollector:
         """(E,) the shortest-path expert's action at each env's current observation (-1: none given),
         (E,) the bit masks of all optimal actions there (0: none given) and (E,) the shortest-path
         length to the target in nodes (info ``distance``; -1: none given or unreachable)."""
-        none = torch.full((self.num_envs,), -1, dtype=torch.long, device=self.device)
-        def get(key, default):
+        def get(key, missing):
             if key not in infos:
-                return default
+                return torch.full((self.num_envs,), missing, dtype=torch.long, device=self.device)
             return torch.as_tensor(np.asarray(infos[key], dtype=np.int64), device=self.device)
-        return get("expert_action", none), get("expert_mask", torch.zeros_like(none)), get("distance", none)
+        return get("expert_action", -1), get("expert_mask", 0), get("distance", -1)
 
     def _to_tensors(self, obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
         return {k: torch.as_tensor(np.asarray(v), device=self.device) for k, v in obs.items()}

@@ -21,17 +21,9 @@ def advantages(storage: RolloutStorage, next_value: torch.Tensor, next_done: tor
     return gae(storage.rewards, storage.values, storage.dones, next_value, next_done, algo.gamma, algo.gae_lambda)
 
 
-def _replay(policy, obs, actions, dones, state0, algo: AlgoConfig):
-    """``forward_sequence``, with the LSTM output too when the distance loss needs it (else None)."""
-    if algo.distance_coef > 0:
-        return policy.forward_sequence(obs, actions, dones, state0, features=True)
-    return (*policy.forward_sequence(obs, actions, dones, state0), None)
-
-
-def _with_distance(terms: LossTerms, policy, out: torch.Tensor | None, distance: torch.Tensor,
-                   algo: AlgoConfig) -> LossTerms:
-    """``algo.distance_coef`` > 0: add the distance head's auxiliary loss (any algorithm)."""
-    if out is None:
+def _with_distance(terms: LossTerms, policy, out: torch.Tensor, distance: torch.Tensor, algo: AlgoConfig) -> LossTerms:
+    """``algo.distance_coef`` > 0: add the distance head's auxiliary loss on the LSTM output out (L, B, H)."""
+    if algo.distance_coef <= 0.0:
         return terms
     d = distance_loss(policy.distance_head(out).squeeze(-1), distance, algo.distance_cap)
     return terms._replace(loss=terms.loss + algo.distance_coef * d, distance=d.detach())
@@ -44,7 +36,8 @@ def a2c_step(policy, storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tens
     The replay error — max |logπ_replay − logπ_rollout| — is 0 up to float error when the sequence
     replay matches the rollout; it is logged so a drift between step and forward_sequence shows.
     """
-    logits, values, _, out = _replay(policy, storage.obs, storage.actions, storage.dones, storage.state0, algo)
+    logits, values, _, out = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0,
+                                                     features=True)
     terms = a2c_loss(logits, values, storage.actions, adv, ret, algo.entropy_coef, algo.value_coef)
     terms = _with_imitation(terms, logits, storage.expert, storage.expert_mask, algo)
     terms = _with_distance(terms, policy, out, storage.distance, algo)
@@ -67,7 +60,8 @@ def dagger_step(policy, storage: RolloutStorage, ret: torch.Tensor, algo: AlgoCo
     """Replay the rollout and return (DAgger loss terms, agreement): the fraction of visited states
     where the policy's argmax is the expert's action (with ``imitation_target='optimal_set'``: one
     of the optimal actions) — the greedy policy's imitation accuracy."""
-    logits, values, _, out = _replay(policy, storage.obs, storage.actions, storage.dones, storage.state0, algo)
+    logits, values, _, out = policy.forward_sequence(storage.obs, storage.actions, storage.dones, storage.state0,
+                                                     features=True)
     mask = storage.expert_mask if algo.imitation_target == "optimal_set" else None
     terms = dagger_loss(logits, values, storage.expert, ret, algo.imitation_coef, algo.value_coef, mask,
                         algo.false_done_coef)
@@ -93,7 +87,7 @@ def ppo_minibatches(storage: RolloutStorage, adv: torch.Tensor, ret: torch.Tenso
 
 
 def ppo_step(policy, mb: dict, algo: AlgoConfig) -> LossTerms:
-    logits, values, _, out = _replay(policy, mb["obs"], mb["actions"], mb["dones"], mb["state0"], algo)
+    logits, values, _, out = policy.forward_sequence(mb["obs"], mb["actions"], mb["dones"], mb["state0"], features=True)
     terms = ppo_loss(logits, values, mb["actions"], mb["logp"], mb["advantages"], mb["returns"],
                      algo.ppo_clip, algo.entropy_coef, algo.value_coef)
     terms = _with_imitation(terms, logits, mb["expert"], mb["expert_mask"], algo)
