@@ -66,4 +66,6 @@ model:
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false
+    sample_done_offset: -2.0        # the test's sampled row adds −2 to the Done logit (chosen on val at five seeds: +3.0 SR;
+                                    # greedy, training and validation unchanged; docs/evaluation.md, "Calibrating the stop")
     num_envs: 8

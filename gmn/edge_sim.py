@@ -64,7 +64,7 @@ class SimSink:
 def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_type: int = 10,
              max_episodes: Optional[int] = None, episode_seed: int = 0, room_types: Optional[list[str]] = None,
              max_steps: Optional[int] = None, threads: int = 1, step_budget_ms: float = 1000.0,
-             sample: bool = False, seed: int = 0, out: Optional[str] = None) -> dict:
+             sample: bool = False, seed: int = 0, sample_done_offset: float = 0.0, out: Optional[str] = None) -> dict:
     """Run the exported policy through the edge runtime's loop on the benchmark; print SR/SPL.
 
     Args:
@@ -80,6 +80,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
         step_budget_ms: the loop's per-step budget (policy only here: no perception).
         sample: draw actions from softmax(logits) (``gmn-edge run --sample``) instead of argmax.
         seed: seed of the sampling; episode i uses ``(seed, i)``.
+        sample_done_offset: with ``sample``, added to the Done logit before each draw
+            (``gmn-edge run --sample-done-offset``; ``evaluation.sample_done_offset`` of ``gmn test``).
         out: write the results JSON here.
     Returns:
         ``summarize(episodes)`` plus ``episodes`` (final info of each, with its ``actions``).
@@ -95,6 +97,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
 
+    if sample_done_offset and not sample:
+        raise ValueError(f"sample_done_offset={sample_done_offset!r} needs sample=True (greedy actions ignore it)")
     edge = EdgeModel(model, threads=threads, perception=False)
     vocabulary = edge.sidecar["model_config"]["vocabulary"]
     episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
@@ -116,7 +120,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
             config = LoopConfig(max_steps=int(info["max_steps"]), step_budget_s=step_budget_ms / 1e3)
             res = run_episode(edge.policy, source, sink, int(info["target"]), edge.actions, edge.done_action,
                               MotionState(MotionConfig()), config,
-                              rng=np.random.default_rng([seed, i]) if sample else None)
+                              rng=np.random.default_rng([seed, i]) if sample else None,
+                              done_offset=sample_done_offset)
             final = dict(sink.info if sink.info is not None else info)
             final.update(episode_index=i, actions=res.actions, outcome=res.outcome,
                          mean_policy_ms=1e3 * float(np.mean(res.compute_s)) if res.compute_s else None)
@@ -128,11 +133,12 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     all_ = summary["overall"]["ALL"]
     l5 = summary["overall"]["L>=5"]
     fmt = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731
-    print(f"gmn edge-sim: {len(results)} episodes of {split}, {'sampled' if sample else 'greedy'} actions — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
+    print(f"gmn edge-sim: {len(results)} episodes of {split}, {('sampled' + (f' (Done logit {sample_done_offset:+.1f})' if sample_done_offset else '')) if sample else 'greedy'} actions — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
           f"(L>=5: n={l5['n']}, SR {fmt(l5['SR'])} % SPL {fmt(l5['SPL'])} %); "
           f"mean policy step {np.mean([r['mean_policy_ms'] for r in results if r['mean_policy_ms']]):.2f} ms")
     if out is not None:
         atomic_write_text(out, json.dumps({"model": str(Path(model)), "data_dir": data_dir, "split": split,
-                                           "sample": sample, "seed": seed, **summary},
+                                           "sample": sample, "seed": seed,
+                                           "sample_done_offset": sample_done_offset, **summary},
                                           indent=2, default=float))
     return summary

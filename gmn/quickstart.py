@@ -73,7 +73,9 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
 
     print()
     print(f"gmn quickstart — {results['episodes']} test episodes × {results['runs']} runs, checkpoint {best}")
-    mode = "greedy (argmax) actions" if results.get("greedy") else "sampled actions; Ours (greedy): argmax"
+    off = results.get("sample_done_offset") or 0.0
+    mode = ("greedy (argmax) actions" if results.get("greedy") else
+            f"sampled actions{f', Done logit {off:+.1f}' if off else ''}; Ours (greedy): argmax")
     print(f"(Ours: {mode}; the baselines played the same episodes)")
     print(format_results(results))
     print(failures_table(results), end="")

@@ -53,6 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--sample", action="store_true",
                      help="draw each action from softmax(logits) instead of argmax (how the field evaluates A3C agents)")
     run.add_argument("--seed", type=int, default=None, help="seed of --sample (default: fresh entropy)")
+    run.add_argument("--sample-done-offset", type=float, default=0.0,
+                     help="with --sample: add this to the Done logit before each draw (negative: Done less often; "
+                          "the stop calibration gmn test's evaluation.sample_done_offset applies, e.g. -2 for the quickstart)")
     info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
     info.add_argument("--model", required=True)
     return p
@@ -116,6 +119,10 @@ def cmd_run(args) -> int:
             try:
                 if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
                     raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
+                if args.sample_done_offset and not args.sample:
+                    raise ValueError(f"--sample-done-offset {args.sample_done_offset} needs --sample (greedy actions ignore it)")
+                if not np.isfinite(args.sample_done_offset):
+                    raise ValueError(f"--sample-done-offset {args.sample_done_offset}: expected a finite number")
                 motion = MotionState(MotionConfig.from_file(args.motion))
                 model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err,
                                   spinning=args.spin)
@@ -137,7 +144,8 @@ def cmd_run(args) -> int:
                 result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions,
                                      model.done_action, motion, config, watchdog=watchdog,
                                      log=None if args.quiet else _err,
-                                     rng=np.random.default_rng(args.seed) if args.sample else None)
+                                     rng=np.random.default_rng(args.seed) if args.sample else None,
+                                     done_offset=args.sample_done_offset)
             except EdgeFault as fault:
                 _err(f"{fault.kind} fault: {fault}; {stop_report(getattr(fault, 'stop_sent', None))}, "
                      f"exiting ({fault.exit_code})")

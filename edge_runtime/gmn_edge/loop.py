@@ -122,9 +122,13 @@ def stop_report(sent: Optional[bool]) -> str:
     return "THE STOP COULD NOT BE SENT: the robot may still be executing its last command"
 
 
-def sample_action(logits: np.ndarray, rng: np.random.Generator) -> int:
-    """An index drawn from softmax(logits (A,)), computed in float64."""
-    z = np.asarray(logits, np.float64)
+def sample_action(logits: np.ndarray, rng: np.random.Generator, done_action: Optional[int] = None,
+                  done_offset: float = 0.0) -> int:
+    """An index drawn from softmax(logits (A,)), computed in float64; ``done_offset`` is added to the
+    logit of ``done_action`` first (the stop calibration of ``gmn test``'s ``sample_done_offset``)."""
+    z = np.array(logits, np.float64)
+    if done_offset:
+        z[done_action] += done_offset
     p = np.exp(z - z.max())
     return int(rng.choice(len(p), p=p / p.sum()))
 
@@ -132,12 +136,13 @@ def sample_action(logits: np.ndarray, rng: np.random.Generator) -> int:
 def run_episode(policy, source, sink, target_index: int, actions: list[str], done_action: int,
                 motion: MotionState, config: LoopConfig, watchdog: Optional[Watchdog] = None,
                 log: Optional[Callable[[str], None]] = None, keep_logits: bool = False,
-                rng: Optional[np.random.Generator] = None) -> EpisodeResult:
+                rng: Optional[np.random.Generator] = None, done_offset: float = 0.0) -> EpisodeResult:
     """Run one episode; returns how it ended. Sends a stop on every exit path.
 
     Actions are greedy (argmax) unless ``rng`` is given: then each is drawn from softmax(logits),
     the way the field evaluates its A3C agents (``gmn test`` with ``greedy: false``) — a policy
-    trained briefly can be stuck when greedy (always turning) yet navigate when sampled."""
+    trained briefly can be stuck when greedy (always turning) yet navigate when sampled.
+    ``done_offset`` is added to the Done logit before each sampled choice (``--sample_done_offset``)."""
     state = policy.initial_state(1)
     target = np.array([target_index], np.int64)  # (1,)
     result = EpisodeResult(outcome="step_limit", steps=0)
@@ -164,7 +169,7 @@ def run_episode(policy, source, sink, target_index: int, actions: list[str], don
             if compute > config.step_budget_s:
                 raise StepOverrun(f"step {t}: perception + policy took {compute * 1e3:.1f} ms, over the "
                                   f"{config.step_budget_s * 1e3:.0f} ms budget")
-            a = int(np.argmax(logits[0])) if rng is None else sample_action(logits[0], rng)
+            a = int(np.argmax(logits[0])) if rng is None else sample_action(logits[0], rng, done_action, done_offset)
             state = policy.with_action(state, np.array([a]))
             name = actions[a]
             primitive, velocity = motion.primitive(name)

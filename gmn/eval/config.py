@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -21,6 +22,12 @@ class EvalConfig:
     """Validation also plays its episodes with greedy (argmax) actions and logs ``val/SR_greedy`` and
     ``val/SR_mean`` (the mean of the two SRs), so a checkpoint can be chosen for both ways of acting
     (``ModelCheckpoint(monitor="val/SR_mean")``; docs/training.md, *Choosing the checkpoint*)."""
+    sample_done_offset: float = 0.0
+    """Added to the policy's Done logit when ``gmn test`` samples its actions (the sampled "ours" row;
+    greedy rows, the baselines, training and in-training validation are unchanged): a stop calibration
+    chosen on val scenes. A sampled policy draws Done with some probability at every step where the
+    target is seen, so over the several steps of an approach it often stops early; a negative offset
+    lowers that probability (docs/evaluation.md, *Calibrating the stop*)."""
     num_envs: int = 8
     """Env copies stepped together during evaluation."""
     episode_seed: int = 0
@@ -31,5 +38,9 @@ class EvalConfig:
     never reads)."""
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.sample_done_offset, (int, float)) and not isinstance(self.sample_done_offset, bool)
+                and math.isfinite(self.sample_done_offset)):
+            raise ValueError(f"evaluation.sample_done_offset={self.sample_done_offset!r}: expected a finite number "
+                             "(0: none; negative: Done less often)")
         if self.split not in ("test", "val"):
             raise ValueError(f"evaluation.split={self.split!r}: expected 'test' or 'val'")

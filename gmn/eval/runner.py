@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from gmn.eval.baselines import RandomAgent
+from gmn.observation import DONE
 
 
 def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
@@ -40,13 +41,16 @@ def run_episodes(
     seed: int = 0,
     device: torch.device | str = "cpu",
     on_step: Callable[[int, dict, dict], None] | None = None,
+    sample_done_offset: float = 0.0,
 ) -> list[dict]:
     """Play every episode once; return the final ``info`` of each, in episode-list order.
 
     ``agent`` is a policy (``greedy``: argmax, else sampled from its softmax) or a baseline
     (``gmn.eval.baselines``); ``None`` plays the uniform random agent (paper Table II "Random").
     Episodes are passed to ``env.reset(options={"episode": ep})``. ``on_step(episode_index, obs,
-    info)`` is called for every step (used for trajectory pictures).
+    info)`` is called for every step (used for trajectory pictures). ``sample_done_offset`` is added
+    to the Done logit before a sampled choice (``evaluation.sample_done_offset``; greedy choices and
+    baselines ignore it).
     """
     if not episodes:
         return []
@@ -91,6 +95,8 @@ def run_episodes(
             batch = _stack([obs_rows[i] if current[i] is not None else filler for i in range(num_envs)])
             logits, _, state = policy.step(obs_to_tensors(batch, device), state)
             logits = logits.float().cpu()
+            if sample_done_offset and not greedy:
+                logits[:, DONE] += sample_done_offset  # the stop calibration (docs/evaluation.md)
             for i in active:
                 if greedy:
                     actions[i] = int(logits[i].argmax())

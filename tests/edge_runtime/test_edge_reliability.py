@@ -143,3 +143,10 @@ def test_the_folder_camera_reports_its_end_even_when_the_reader_is_slow(frames_d
             source.read(0.5)
     finally:
         source.close()
+
+
+def test_a_done_offset_without_sampling_is_refused_at_start(model_dir, frames_dir, capsys):
+    code = main([*_run_args(model_dir, frames_dir), "--sample-done-offset", "-2"])
+    cap = capsys.readouterr()
+    assert code == EXIT_REFUSED and cap.out == ""
+    assert "refused to start" in cap.err and "--sample-done-offset -2.0 needs --sample" in cap.err

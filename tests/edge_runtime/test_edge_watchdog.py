@@ -230,3 +230,26 @@ def test_sampled_actions_follow_the_softmax_and_repeat_with_the_seed():
     greedy, a, b, c = runs
     assert greedy == [0] * 50  # no rng: argmax
     assert a == b and a != c and len(set(a)) > 2  # seeded, reproducible, really sampled
+
+
+def test_the_sampled_done_offset_moves_only_the_done_logit():
+    from gmn_edge.loop import sample_action
+
+    logits = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 1.5])
+    kept = logits.copy()
+    shifted = logits.copy()
+    shifted[5] -= 2.0
+    p = np.exp(shifted) / np.exp(shifted).sum()
+    counts = np.bincount([sample_action(logits, np.random.default_rng([7, i]), 5, -2.0) for i in range(4000)], minlength=6)
+    assert np.abs(counts / 4000 - p).max() < 0.03  # softmax of the shifted logits, Done 0.44 -> 0.10
+    assert np.array_equal(logits, kept)  # the caller's logits are not changed
+    plain = [sample_action(logits, np.random.default_rng(i)) for i in range(50)]
+    assert plain == [sample_action(logits, np.random.default_rng(i), 5, 0.0) for i in range(50)]  # 0: the same draws
+    # In the loop: a large offset keeps a Done-heavy policy from stopping; greedy ignores it.
+    heavy = [0.0, 0.0, 0.0, 0.0, 0.0, 3.0]
+    loop = lambda **kw: run_episode(FixedLogitsPolicy(heavy), ListSource(60), RecordingSink(), 0, ACTIONS, 5,  # noqa: E731
+                                    MotionState(MotionConfig()), LoopConfig(max_steps=40), **kw)
+    assert loop(rng=np.random.default_rng(1)).outcome == "done"
+    never = loop(rng=np.random.default_rng(1), done_offset=-50.0)
+    assert never.outcome == "step_limit" and 5 not in never.actions
+    assert loop(done_offset=-50.0).actions == [5]  # no rng: argmax, the offset is not applied
