@@ -66,6 +66,6 @@ model:
     test_episodes_per_room_type: 25
     runs: 3
     greedy: false
-    sample_done_offset: -2.0        # the test's sampled row adds −2 to the Done logit (chosen on val at five seeds: +3.0 SR;
-                                    # greedy, training and validation unchanged; docs/evaluation.md, "Calibrating the stop")
+    sample_done_offset: 0.0         # −2 on the Done logit of the sampled row: +2.0 SR but −8.6 SPL on test at five seeds
+                                    # (docs/evaluation.md, "Calibrating the stop"), so the quickstart does not use it
     num_envs: 8

@@ -19,10 +19,10 @@ for ck in ckpts:
         import os
         modes = {'greedy': (True, 1), 'sampled': (False, 3)}
         for greedy, runs in [modes[m] for m in os.environ.get('MODES', 'greedy,sampled').split(',')]:
-            srs, wd = [], []
+            srs, wd, spls = [], [], []
             for r in range(runs):
                 s = evaluate_split(policy, kw, env.data_dir, "val", 48, greedy, 8, 0, "cpu", run_seed=r)
                 f = failure_counts(s.pop("episodes"))
-                srs.append(s["overall"]["ALL"]["SR"]); wd.append(f["wrong_done"])
-            row["greedy" if greedy else "sampled"] = (sum(srs) / len(srs), sum(wd) / len(wd))
+                srs.append(s["overall"]["ALL"]["SR"]); wd.append(f["wrong_done"]); spls.append(s["overall"]["ALL"]["SPL"])
+            row["greedy" if greedy else "sampled"] = (sum(srs) / len(srs), sum(wd) / len(wd), sum(spls) / len(spls))
         print(json.dumps(row), flush=True); out.append(row)

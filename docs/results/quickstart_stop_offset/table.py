@@ -6,13 +6,14 @@ HERE = Path("docs/results/quickstart_stop_offset"); BASE = Path("docs/results/qu
 SEEDS = range(5)
 
 
-def ours(path):  # (sampled SR ALL, greedy SR ALL, sampled L>=5, greedy L>=5, rule SR ALL, sampled wrong Dones per run)
+def ours(path):  # (sampled SR ALL, greedy SR ALL, sampled L>=5, greedy L>=5, rule SR ALL, sampled wrong Dones per run, sampled SPL ALL, rule SPL ALL)
     lines = Path(path).read_text().splitlines()
     row = lambda name: [l for l in lines if l.startswith(f"| {name} |")]  # noqa: E731
     val = lambda l, i: float(l.split("|")[i].split("±")[0])  # noqa: E731
     s, g, r = row("Ours")[0], row("Ours (greedy)")[0], row("Rule agent")[0]
     wrong = float(row("Ours")[-1].split("|")[2].split("±")[0]) if len(row("Ours")) > 1 else float("nan")
-    return val(s, 2), val(g, 2), val(s, 3), val(g, 3), val(r, 2), wrong
+    spl = lambda l: float(l.split("|")[2 + len(lines[next(i for i, x in enumerate(lines) if x.startswith("| Method"))].split("|")[2:-1]) // 2].split("±")[0])  # noqa: E731
+    return val(s, 2), val(g, 2), val(s, 3), val(g, 3), val(r, 2), wrong, spl(s), spl(r)
 
 
 def fmt(xs):
@@ -26,7 +27,7 @@ def paired(a, b):
 
 
 print("val (192 episodes), sampled SR (3 runs) and greedy SR per Done-logit offset, seeds 0-4:")
-rows = [json.loads(l) for f in ("probe1.jsonl", "probe2.jsonl") for l in open(HERE / f)]
+rows = [json.loads(l) for f in ("probe1.jsonl", "probe2.jsonl", "probe_spl.jsonl") for l in open(HERE / f)]
 by = collections.defaultdict(dict)
 for r in rows:
     by[r["offset"]][int(r["ckpt"].split("/seed")[1].split("/")[0])] = r
@@ -34,6 +35,8 @@ for off in sorted(by, reverse=True):
     d = by[off]; seeds = sorted(d)
     s = [d[k]["sampled"][0] for k in seeds]
     line = f"  offset {off:+.1f}: sampled {fmt(s)} (wrong Dones {st.mean(d[k]['sampled'][1] for k in seeds):.1f})"
+    if all(len(d[k]["sampled"]) > 2 for k in seeds):
+        line += f" SPL {st.mean(d[k]['sampled'][2] for k in seeds):.1f}"
     if all("greedy" in d[k] for k in seeds):
         g = [d[k]["greedy"][0] for k in seeds]
         line += f" | greedy {fmt(g)} (wrong Dones {st.mean(d[k]['greedy'][1] for k in seeds):.1f})"
@@ -47,6 +50,7 @@ for lst, name in (("test200", "test (200)"), ("gen1_test100", "other generator (
     print(f"  sampled, offset 0 (shipped): {fmt([x[0] for x in old])}  L>=5 {st.mean(x[2] for x in old):.1f}")
     print(f"  sampled, offset -2:          {fmt([x[0] for x in new])}  L>=5 {st.mean(x[2] for x in new):.1f}"
           f"  paired {paired([x[0] for x in new], [x[0] for x in old])}")
+    print(f"  sampled SPL ALL: {st.mean(x[6] for x in old):.1f} -> {st.mean(x[6] for x in new):.1f} (rule {new[0][7]:.1f})")
     print(f"  wrong Dones per run (sampled): {st.mean(x[5] for x in old):.1f} -> {st.mean(x[5] for x in new):.1f}")
     print(f"  greedy (unchanged):          {fmt([x[1] for x in new])} (shipped files {fmt([x[1] for x in old])})")
     print(f"  margin over the rule: sampled {st.mean(x[0] for x in new) - new[0][4]:+.1f}, greedy {st.mean(x[1] for x in new) - new[0][4]:+.1f}")
