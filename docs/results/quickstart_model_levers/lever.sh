@@ -1,12 +1,13 @@
 #!/bin/bash
 # usage: lever.sh NAME "EXTRA ARGS" SEED... — the shipped recipe (DAgger stage, then the PPO stage from its best
 # checkpoint) with EXTRA ARGS added to both stages; the best of each played on all 192 val episodes. 1 thread.
+# Runs go to ${RUNS:-runs/s35}/NAME/seedS (docs/results/quickstart_more_scenes ran it with RUNS=runs/s36).
 set -u
 NAME=$1; EXTRA=$2; shift 2
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 cd /work/main
 for S in "$@"; do
-  D=runs/s35/$NAME/seed$S; mkdir -p $D
+  D=${RUNS:-runs/s35}/$NAME/seed$S; mkdir -p $D
   sed -e "s#^seed_everything: 0#seed_everything: $S#" -e "s#runs/quickstart\$#$D/dagger#; s#runs/quickstart,#$D/dagger,#g; s#runs/quickstart #$D/dagger #g" configs/quickstart.yaml > $D/dagger.yaml
   sed -e "s#^seed_everything: 0#seed_everything: $S#" -e "s#runs/quickstart_finetune#$D/finetune#g" configs/quickstart_finetune.yaml > $D/finetune.yaml
   t0=$(date +%s)
