@@ -92,6 +92,7 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     from gmn.envs.config import EnvConfig, eval_env_kwargs
     from gmn.eval.evaluate import fixed_episodes, interleave
     from gmn.eval.metrics import summarize
+    from gmn.eval.run_results import done_offset_note
     from gmn.io import atomic_write_text
     from gmn_edge.loop import LoopConfig, run_episode
     from gmn_edge.model import EdgeModel
@@ -133,7 +134,7 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     all_ = summary["overall"]["ALL"]
     l5 = summary["overall"]["L>=5"]
     fmt = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731
-    print(f"gmn edge-sim: {len(results)} episodes of {split}, {('sampled' + (f' (Done logit {sample_done_offset:+.1f})' if sample_done_offset else '')) if sample else 'greedy'} actions — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
+    print(f"gmn edge-sim: {len(results)} episodes of {split}, {'sampled' if sample else 'greedy'} actions{done_offset_note(sample_done_offset)} — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
           f"(L>=5: n={l5['n']}, SR {fmt(l5['SR'])} % SPL {fmt(l5['SPL'])} %); "
           f"mean policy step {np.mean([r['mean_policy_ms'] for r in results if r['mean_policy_ms']]):.2f} ms")
     if out is not None:

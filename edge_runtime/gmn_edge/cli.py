@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="seed of --sample (default: fresh entropy)")
     run.add_argument("--sample-done-offset", type=float, default=0.0,
                      help="with --sample: add this to the Done logit before each draw (negative: Done less often; "
-                          "the stop calibration gmn test's evaluation.sample_done_offset applies, e.g. -2 for the quickstart)")
+                          "the stop calibration gmn test's evaluation.sample_done_offset applies; it trades SPL for SR)")
     info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
     info.add_argument("--model", required=True)
     return p

@@ -126,8 +126,9 @@ def sample_action(logits: np.ndarray, rng: np.random.Generator, done_action: Opt
                   done_offset: float = 0.0) -> int:
     """An index drawn from softmax(logits (A,)), computed in float64; ``done_offset`` is added to the
     logit of ``done_action`` first (the stop calibration of ``gmn test``'s ``sample_done_offset``)."""
-    z = np.array(logits, np.float64)
+    z = np.asarray(logits, np.float64)
     if done_offset:
+        z = z.copy()  # the caller's logits stay as the policy gave them
         z[done_action] += done_offset
     p = np.exp(z - z.max())
     return int(rng.choice(len(p), p=p / p.sum()))
