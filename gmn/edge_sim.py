@@ -17,6 +17,7 @@ code path. SR/SPL are reported with ``gmn.eval.metrics.summarize``, like ``gmn t
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -64,7 +65,8 @@ class SimSink:
 def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_type: int = 10,
              max_episodes: Optional[int] = None, episode_seed: int = 0, room_types: Optional[list[str]] = None,
              max_steps: Optional[int] = None, threads: int = 1, step_budget_ms: float = 1000.0,
-             sample: bool = False, seed: int = 0, sample_done_offset: float = 0.0, out: Optional[str] = None) -> dict:
+             sample: bool = False, seed: int = 0, sample_done_offset: float = 0.0, sample_temperature: float = 1.0,
+             out: Optional[str] = None) -> dict:
     """Run the exported policy through the edge runtime's loop on the benchmark; print SR/SPL.
 
     Args:
@@ -82,6 +84,8 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
         seed: seed of the sampling; episode i uses ``(seed, i)``.
         sample_done_offset: with ``sample``, added to the Done logit before each draw
             (``gmn-edge run --sample-done-offset``; ``evaluation.sample_done_offset`` of ``gmn test``).
+        sample_temperature: with ``sample``, each draw is from softmax(logits / it)
+            (``gmn-edge run --sample-temperature``; ``evaluation.sample_temperature`` of ``gmn test``).
         out: write the results JSON here.
     Returns:
         ``summarize(episodes)`` plus ``episodes`` (final info of each, with its ``actions``).
@@ -92,7 +96,7 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     from gmn.envs.config import EnvConfig, eval_env_kwargs
     from gmn.eval.evaluate import fixed_episodes, interleave
     from gmn.eval.metrics import summarize
-    from gmn.eval.run_results import done_offset_note
+    from gmn.eval.run_results import sampling_note
     from gmn.io import atomic_write_text
     from gmn_edge.loop import LoopConfig, run_episode
     from gmn_edge.model import EdgeModel
@@ -100,6 +104,10 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
 
     if sample_done_offset and not sample:
         raise ValueError(f"sample_done_offset={sample_done_offset!r} needs sample=True (greedy actions ignore it)")
+    if not (isinstance(sample_temperature, (int, float)) and math.isfinite(sample_temperature) and sample_temperature > 0):
+        raise ValueError(f"sample_temperature={sample_temperature!r}: expected a finite number > 0")
+    if sample_temperature != 1.0 and not sample:
+        raise ValueError(f"sample_temperature={sample_temperature!r} needs sample=True (greedy actions ignore it)")
     edge = EdgeModel(model, threads=threads, perception=False)
     vocabulary = edge.sidecar["model_config"]["vocabulary"]
     episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
@@ -122,7 +130,7 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
             res = run_episode(edge.policy, source, sink, int(info["target"]), edge.actions, edge.done_action,
                               MotionState(MotionConfig()), config,
                               rng=np.random.default_rng([seed, i]) if sample else None,
-                              done_offset=sample_done_offset)
+                              done_offset=sample_done_offset, temperature=sample_temperature)
             final = dict(sink.info if sink.info is not None else info)
             final.update(episode_index=i, actions=res.actions, outcome=res.outcome,
                          mean_policy_ms=1e3 * float(np.mean(res.compute_s)) if res.compute_s else None)
@@ -134,12 +142,13 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     all_ = summary["overall"]["ALL"]
     l5 = summary["overall"]["L>=5"]
     fmt = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731
-    print(f"gmn edge-sim: {len(results)} episodes of {split}, {'sampled' if sample else 'greedy'} actions{done_offset_note(sample_done_offset)} — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
+    print(f"gmn edge-sim: {len(results)} episodes of {split}, {'sampled' if sample else 'greedy'} actions{sampling_note(sample_done_offset, sample_temperature)} — SR {fmt(all_['SR'])} % SPL {fmt(all_['SPL'])} % "
           f"(L>=5: n={l5['n']}, SR {fmt(l5['SR'])} % SPL {fmt(l5['SPL'])} %); "
           f"mean policy step {np.mean([r['mean_policy_ms'] for r in results if r['mean_policy_ms']]):.2f} ms")
     if out is not None:
         atomic_write_text(out, json.dumps({"model": str(Path(model)), "data_dir": data_dir, "split": split,
                                            "sample": sample, "seed": seed,
-                                           "sample_done_offset": sample_done_offset, **summary},
+                                           "sample_done_offset": sample_done_offset,
+                                           "sample_temperature": sample_temperature, **summary},
                                           indent=2, default=float))
     return summary

@@ -48,7 +48,7 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
         finetune: a second YAML (e.g. configs/quickstart_finetune.yaml) trained from the first run's
             best checkpoint (``--model.algo.init_weights``); its best checkpoint is then tested.
     """
-    from gmn.eval.run_results import done_offset_note, failures_table, format_results
+    from gmn.eval.run_results import failures_table, sampling_note, format_results
     from gmn.io import atomic_write_text
     from gmn.train.callbacks import LearningCurve
     from gmn.train.cli import lightning_main
@@ -74,7 +74,8 @@ def quickstart(config: str = "configs/quickstart.yaml", finetune: str | None = N
     print()
     print(f"gmn quickstart — {results['episodes']} test episodes × {results['runs']} runs, checkpoint {best}")
     mode = ("greedy (argmax) actions" if results.get("greedy") else
-            f"sampled actions{done_offset_note(results.get('sample_done_offset'))}; Ours (greedy): argmax")
+            f"sampled actions{sampling_note(results.get('sample_done_offset'), results.get('sample_temperature'))}; "
+            "Ours (greedy): argmax")
     print(f"(Ours: {mode}; the baselines played the same episodes)")
     print(format_results(results))
     print(failures_table(results), end="")

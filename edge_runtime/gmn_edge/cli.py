@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--sample-done-offset", type=float, default=0.0,
                      help="with --sample: add this to the Done logit before each draw (negative: Done less often; "
                           "the stop calibration gmn test's evaluation.sample_done_offset applies; it trades SPL for SR)")
+    run.add_argument("--sample-temperature", type=float, default=1.0,
+                     help="with --sample: draw from softmax(logits / T) (1: the policy's own distribution; towards 0: "
+                          "greedy; gmn test's evaluation.sample_temperature, which the export does not record: pass the value "
+                          "your config tests with, e.g. 0.4 for the quickstart's)")
     info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
     info.add_argument("--model", required=True)
     return p
@@ -123,6 +127,11 @@ def cmd_run(args) -> int:
                     raise ValueError(f"--sample-done-offset {args.sample_done_offset} needs --sample (greedy actions ignore it)")
                 if not np.isfinite(args.sample_done_offset):
                     raise ValueError(f"--sample-done-offset {args.sample_done_offset}: expected a finite number")
+                if not (np.isfinite(args.sample_temperature) and args.sample_temperature > 0):
+                    raise ValueError(f"--sample-temperature {args.sample_temperature}: expected a finite number > 0")
+                if args.sample_temperature != 1.0 and not args.sample:
+                    raise ValueError(f"--sample-temperature {args.sample_temperature} needs --sample "
+                                     "(greedy actions ignore it)")
                 motion = MotionState(MotionConfig.from_file(args.motion))
                 model = EdgeModel(args.model, threads=args.threads, require_detector=not args.no_detector, log=_err,
                                   spinning=args.spin)
@@ -145,7 +154,7 @@ def cmd_run(args) -> int:
                                      model.done_action, motion, config, watchdog=watchdog,
                                      log=None if args.quiet else _err,
                                      rng=np.random.default_rng(args.seed) if args.sample else None,
-                                     done_offset=args.sample_done_offset)
+                                     done_offset=args.sample_done_offset, temperature=args.sample_temperature)
             except EdgeFault as fault:
                 _err(f"{fault.kind} fault: {fault}; {stop_report(getattr(fault, 'stop_sent', None))}, "
                      f"exiting ({fault.exit_code})")

@@ -123,13 +123,16 @@ def stop_report(sent: Optional[bool]) -> str:
 
 
 def sample_action(logits: np.ndarray, rng: np.random.Generator, done_action: Optional[int] = None,
-                  done_offset: float = 0.0) -> int:
-    """An index drawn from softmax(logits (A,)), computed in float64; ``done_offset`` is added to the
-    logit of ``done_action`` first (the stop calibration of ``gmn test``'s ``sample_done_offset``)."""
+                  done_offset: float = 0.0, temperature: float = 1.0) -> int:
+    """An index drawn from softmax(logits (A,) / temperature), computed in float64; ``done_offset`` is
+    added to the logit of ``done_action`` first (the stop calibration of ``gmn test``'s
+    ``sample_done_offset``; the temperature is its ``sample_temperature``)."""
     z = np.asarray(logits, np.float64)
     if done_offset:
         z = z.copy()  # the caller's logits stay as the policy gave them
         z[done_action] += done_offset
+    if temperature != 1.0:
+        z = z / temperature  # a new array: the caller's logits stay as they were
     p = np.exp(z - z.max())
     return int(rng.choice(len(p), p=p / p.sum()))
 
@@ -137,13 +140,15 @@ def sample_action(logits: np.ndarray, rng: np.random.Generator, done_action: Opt
 def run_episode(policy, source, sink, target_index: int, actions: list[str], done_action: int,
                 motion: MotionState, config: LoopConfig, watchdog: Optional[Watchdog] = None,
                 log: Optional[Callable[[str], None]] = None, keep_logits: bool = False,
-                rng: Optional[np.random.Generator] = None, done_offset: float = 0.0) -> EpisodeResult:
+                rng: Optional[np.random.Generator] = None, done_offset: float = 0.0,
+                temperature: float = 1.0) -> EpisodeResult:
     """Run one episode; returns how it ended. Sends a stop on every exit path.
 
     Actions are greedy (argmax) unless ``rng`` is given: then each is drawn from softmax(logits),
     the way the field evaluates its A3C agents (``gmn test`` with ``greedy: false``) — a policy
     trained briefly can be stuck when greedy (always turning) yet navigate when sampled.
-    ``done_offset`` is added to the Done logit before each sampled choice (``--sample_done_offset``)."""
+    ``done_offset`` is added to the Done logit before each sampled choice (``--sample-done-offset``), which
+    then draws from softmax(logits / ``temperature``) (``--sample-temperature``)."""
     state = policy.initial_state(1)
     target = np.array([target_index], np.int64)  # (1,)
     result = EpisodeResult(outcome="step_limit", steps=0)
@@ -170,7 +175,8 @@ def run_episode(policy, source, sink, target_index: int, actions: list[str], don
             if compute > config.step_budget_s:
                 raise StepOverrun(f"step {t}: perception + policy took {compute * 1e3:.1f} ms, over the "
                                   f"{config.step_budget_s * 1e3:.0f} ms budget")
-            a = int(np.argmax(logits[0])) if rng is None else sample_action(logits[0], rng, done_action, done_offset)
+            a = int(np.argmax(logits[0])) if rng is None else sample_action(logits[0], rng, done_action, done_offset,
+                                                                                     temperature)
             state = policy.with_action(state, np.array([a]))
             name = actions[a]
             primitive, velocity = motion.primitive(name)

@@ -28,6 +28,11 @@ class EvalConfig:
     chosen on val scenes. A sampled policy draws Done with some probability at every step where the
     target is seen, so over the several steps of an approach it often stops early; a negative offset
     lowers that probability (docs/evaluation.md, *Calibrating the stop*)."""
+    sample_temperature: float = 1.0
+    """When ``gmn test`` samples its actions, they are drawn from softmax(logits / temperature) (after
+    ``sample_done_offset``); 1 is the policy's own distribution, towards 0 it approaches greedy. Like
+    the offset it touches only the sampled "ours" row, chosen on val scenes (docs/evaluation.md,
+    *Sampling temperature*)."""
     num_envs: int = 8
     """Env copies stepped together during evaluation."""
     episode_seed: int = 0
@@ -42,5 +47,9 @@ class EvalConfig:
                 and math.isfinite(self.sample_done_offset)):
             raise ValueError(f"evaluation.sample_done_offset={self.sample_done_offset!r}: expected a finite number "
                              "(0: none; negative: Done less often)")
+        t = self.sample_temperature
+        if not (isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0):
+            raise ValueError(f"evaluation.sample_temperature={t!r}: expected a finite number > 0 "
+                             "(1: the policy's own distribution; smaller: closer to greedy)")
         if self.split not in ("test", "val"):
             raise ValueError(f"evaluation.split={self.split!r}: expected 'test' or 'val'")

@@ -69,9 +69,11 @@ def interleave(episodes: list[dict], total: int | None) -> list[dict]:
 
 def evaluate_split(agent, env_kwargs: dict, data_dir: str, split: str, episodes_per_room_type: int,
                    greedy: bool, num_envs: int, seed: int, device, total_episodes: int | None = None,
-                   vocabulary: str = "ai2thor", run_seed: int = 0, sample_done_offset: float = 0.0) -> dict:
+                   vocabulary: str = "ai2thor", run_seed: int = 0, sample_done_offset: float = 0.0,
+                   sample_temperature: float = 1.0) -> dict:
     """Play the fixed episodes of ``split`` with ``agent`` (a policy, a baseline, None = random);
-    ``sample_done_offset``: added to a sampled policy's Done logit (``EvalConfig.sample_done_offset``)."""
+    ``sample_done_offset``: added to a sampled policy's Done logit (``EvalConfig.sample_done_offset``);
+    ``sample_temperature``: a sampled policy draws from softmax(logits / it) (``EvalConfig.sample_temperature``)."""
     episodes = interleave(fixed_episodes(data_dir, split, episodes_per_room_type, seed, vocabulary), total_episodes)
     def make_env():
         return gym.make("gmn/ObjectNav-v0", disable_env_checker=True, **env_kwargs)
@@ -82,7 +84,7 @@ def evaluate_split(agent, env_kwargs: dict, data_dir: str, split: str, episodes_
         policy.eval()
     try:
         results = run_episodes(make_env, episodes, agent, greedy=greedy, num_envs=num_envs, seed=run_seed, device=device,
-                               sample_done_offset=sample_done_offset)
+                               sample_done_offset=sample_done_offset, sample_temperature=sample_temperature)
     finally:
         if policy is not None and was_training:
             policy.train()
@@ -142,7 +144,7 @@ def run_test(policy, env: EnvConfig, evaluation: EvalConfig, run_dir: Path, chec
         for r in range(ev.runs):
             s = evaluate_split(agent, kwargs, env.data_dir, ev.split, ev.test_episodes_per_room_type, greedy,
                                ev.num_envs, ev.episode_seed, device, vocabulary=config.vocabulary, run_seed=r,
-                               sample_done_offset=ev.sample_done_offset)
+                               sample_done_offset=ev.sample_done_offset, sample_temperature=ev.sample_temperature)
             s["failures"] = failure_counts(s.pop("episodes"))
             runs.append(s)
             if deterministic:
@@ -156,6 +158,7 @@ def run_test(policy, env: EnvConfig, evaluation: EvalConfig, run_dir: Path, chec
         "runs": ev.runs,
         "greedy": ev.greedy,
         "sample_done_offset": ev.sample_done_offset,
+        "sample_temperature": ev.sample_temperature,
         "episodes": per_method["ours"]["overall"]["ALL"]["n"],
         "model_config": asdict(config),
         **per_method,  # "ours", ["ours_greedy"], "random", "rule", "oracle"

@@ -96,17 +96,19 @@ def format_results(results: dict, buckets: tuple[str, ...] = ("ALL", "L>=5")) ->
     return methods_table(results, buckets, digits=1, group_by="bucket")
 
 
-def done_offset_note(offset: float | None) -> str:
-    """``", Done logit -2.0"`` for a sampled row played with ``evaluation.sample_done_offset``; empty for 0 / None.
+def sampling_note(offset: float | None = None, temperature: float | None = None) -> str:
+    """``", Done logit -2.0, temperature 0.4"`` for a sampled row played with ``evaluation.sample_done_offset``
+    and ``evaluation.sample_temperature``; each part empty at its neutral value (0 / 1) or None.
     The one wording of the results heading, ``gmn quickstart`` and ``gmn edge-sim``."""
-    return f", Done logit {offset:+.1f}" if offset else ""
+    note = f", Done logit {offset:+.1f}" if offset else ""
+    return note + (f", temperature {temperature:g}" if temperature not in (None, 1, 1.0) else "")
 
 
 def run_markdown(results: dict) -> str:
     """One run's results shaped like paper Tables II–III (all buckets), then per room type and target."""
     split = results.get("split", "test")
     head = f"## {split.capitalize()} results — {results.get('episodes', '?')} episodes × {results.get('runs', '?')} runs" \
-           f"{' (greedy)' if results.get('greedy') else ' (sampled actions' + done_offset_note(results.get('sample_done_offset')) + ')'}\n\n"
+           f"{' (greedy)' if results.get('greedy') else ' (sampled actions' + sampling_note(results.get('sample_done_offset'), results.get('sample_temperature')) + ')'}\n\n"
     if results.get("checkpoint"):
         head += f"checkpoint: `{results['checkpoint']}`; data: `{results.get('data_dir', '?')}`\n\n"
     out = head + methods_table(results) + "\n" + failures_table(results)

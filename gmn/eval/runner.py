@@ -42,6 +42,7 @@ def run_episodes(
     device: torch.device | str = "cpu",
     on_step: Callable[[int, dict, dict], None] | None = None,
     sample_done_offset: float = 0.0,
+    sample_temperature: float = 1.0,
 ) -> list[dict]:
     """Play every episode once; return the final ``info`` of each, in episode-list order.
 
@@ -49,8 +50,9 @@ def run_episodes(
     (``gmn.eval.baselines``); ``None`` plays the uniform random agent (paper Table II "Random").
     Episodes are passed to ``env.reset(options={"episode": ep})``. ``on_step(episode_index, obs,
     info)`` is called for every step (used for trajectory pictures). ``sample_done_offset`` is added
-    to the Done logit before a sampled choice (``evaluation.sample_done_offset``; greedy choices and
-    baselines ignore it).
+    to the Done logit before a sampled choice (``evaluation.sample_done_offset``), which then draws from
+    softmax(logits / ``sample_temperature``) (``evaluation.sample_temperature``); greedy choices and
+    baselines ignore both.
     """
     if not episodes:
         return []
@@ -97,6 +99,8 @@ def run_episodes(
             logits = logits.float().cpu()
             if sample_done_offset and not greedy:
                 logits[:, DONE] += sample_done_offset  # the stop calibration (docs/evaluation.md)
+            if sample_temperature != 1.0 and not greedy:
+                logits = logits / sample_temperature  # the sampling temperature (docs/evaluation.md)
             for i in active:
                 if greedy:
                     actions[i] = int(logits[i].argmax())

@@ -150,3 +150,12 @@ def test_a_done_offset_without_sampling_is_refused_at_start(model_dir, frames_di
     cap = capsys.readouterr()
     assert code == EXIT_REFUSED and cap.out == ""
     assert "refused to start" in cap.err and "--sample-done-offset -2.0 needs --sample" in cap.err
+
+
+@pytest.mark.parametrize("extra, says", [(["--sample-temperature", "0.4"], "--sample-temperature 0.4 needs --sample"),
+                                         (["--sample", "--sample-temperature", "0"], "expected a finite number > 0")])
+def test_a_temperature_that_would_not_apply_is_refused_at_start(model_dir, frames_dir, capsys, extra, says):
+    code = main([*_run_args(model_dir, frames_dir), *extra])
+    cap = capsys.readouterr()
+    assert code == EXIT_REFUSED and cap.out == ""
+    assert "refused to start" in cap.err and says in cap.err

@@ -253,3 +253,26 @@ def test_the_sampled_done_offset_moves_only_the_done_logit():
     never = loop(rng=np.random.default_rng(1), done_offset=-50.0)
     assert never.outcome == "step_limit" and 5 not in never.actions
     assert loop(done_offset=-50.0).actions == [5]  # no rng: argmax, the offset is not applied
+
+
+def test_the_sampling_temperature_scales_every_logit():
+    from gmn_edge.loop import sample_action
+
+    logits = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 1.5])
+    kept = logits.copy()
+    p = np.exp(logits / 0.4) / np.exp(logits / 0.4).sum()
+    counts = np.bincount([sample_action(logits, np.random.default_rng([3, i]), 5, temperature=0.4) for i in range(4000)],
+                         minlength=6)
+    assert np.abs(counts / 4000 - p).max() < 0.03  # softmax(z / 0.4): Done 0.44 -> 0.74
+    assert np.array_equal(logits, kept)  # the caller's logits are not changed
+    plain = [sample_action(logits, np.random.default_rng(i)) for i in range(50)]
+    assert plain == [sample_action(logits, np.random.default_rng(i), 5, 0.0, 1.0) for i in range(50)]  # 1: the same draws
+    # In the loop: a temperature near 0 draws the argmax every step; without rng it is not applied.
+    policy = lambda: FixedLogitsPolicy([0.2, 0.1, 0.0, 0.0, 0.0, 0.15])  # noqa: E731 - MoveAhead leads by a little
+    loop = lambda p, **kw: run_episode(p, ListSource(60), RecordingSink(), 0, ACTIONS, 5,  # noqa: E731
+                                       MotionState(MotionConfig()), LoopConfig(max_steps=30), **kw)
+    cold = loop(policy(), rng=np.random.default_rng(1), temperature=1e-6)
+    assert cold.actions == [0] * 30 and cold.outcome == "step_limit"
+    warm = loop(policy(), rng=np.random.default_rng(1))
+    assert len(set(warm.actions)) > 1 and warm.actions != cold.actions  # at 1 it really samples
+    assert loop(policy(), temperature=1e-6).actions == [0] * 30  # no rng: argmax
