@@ -68,4 +68,6 @@ model:
     greedy: false
     sample_done_offset: 0.0         # −2 on the Done logit of the sampled row: +2.0 SR but −8.6 SPL on test at five seeds
                                     # (docs/evaluation.md, "Calibrating the stop"), so the quickstart does not use it
+    sample_temperature: 0.4         # the sampled row draws from softmax(logits / 0.4): chosen on val (+2.4 SR, +4.6 SPL);
+                                    # on test +1.8 SR, +4.1 SPL at five seeds (docs/evaluation.md, "Sampling temperature")
     num_envs: 8
