@@ -21,3 +21,24 @@ def paired(a, b):
     d = [x - y for x, y in zip(a, b)]
     t = st.mean(d) / (st.stdev(d) / math.sqrt(len(d)))
     return f"{st.mean(d):+.1f} ± {st.stdev(d):.1f} (t {t:.1f})"
+
+
+def compare_test_lists(here, base, suffix, old_label, new_label, seeds=range(5)):
+    """Print, for the test (200) and other-generator (100) lists, the tables ``seedS_<list>_<suffix>.md`` in
+    ``here`` against the same checkpoints' ``seedS_<list>.md`` in ``base``: SR, SPL, failures, margins."""
+    here, base = Path(here), Path(base)
+    for lst, name in (("test200", "test (200)"), ("gen1_test100", "other generator (100)")):
+        files = [here / f"seed{s}_{lst}_{suffix}.md" for s in seeds]
+        if not all(f.exists() for f in files):
+            continue
+        new = [ours(f) for f in files]; old = [ours(base / f"seed{s}_{lst}.md") for s in seeds]
+        print(f"{name}: rule {new[0][4]:.1f} / SPL {new[0][7]:.1f}")
+        print(f"  sampled, {old_label}: {fmt([x[0] for x in old])}  L>=5 {st.mean(x[2] for x in old):.1f}")
+        print(f"  sampled, {new_label}: {fmt([x[0] for x in new])}  L>=5 {st.mean(x[2] for x in new):.1f}"
+              f"  paired {paired([x[0] for x in new], [x[0] for x in old])}")
+        print(f"  sampled SPL ALL: {st.mean(x[6] for x in old):.1f} -> {st.mean(x[6] for x in new):.1f}"
+              f"  paired {paired([x[6] for x in new], [x[6] for x in old])}")
+        print(f"  wrong Dones per run (sampled): {st.mean(x[5] for x in old):.1f} -> {st.mean(x[5] for x in new):.1f}")
+        print(f"  greedy (unchanged): {fmt([x[1] for x in new])} (the files before: {fmt([x[1] for x in old])})")
+        print(f"  margin over the rule: sampled {st.mean(x[0] for x in new) - new[0][4]:+.1f} "
+              f"(before {st.mean(x[0] for x in old) - new[0][4]:+.1f}), greedy {st.mean(x[1] for x in new) - new[0][4]:+.1f}")

@@ -4,7 +4,7 @@ once with the chosen temperature (no offset) beside the same checkpoints at temp
 import collections, json, statistics as st, sys
 from pathlib import Path
 sys.path.insert(0, "docs/results/quickstart_stop_offset")
-from helpers import fmt, ours, paired  # noqa: E402
+from helpers import compare_test_lists, fmt  # noqa: E402
 HERE = Path("docs/results/quickstart_temperature"); BASE = Path("docs/results/quickstart_ema")
 SEEDS, CHOSEN = range(5), 0.4
 
@@ -28,18 +28,4 @@ for (tau, off), d in sorted(by.items()):
     print(f"  temperature {tau:.2f}, offset {off:+.1f}: SR {fmt([st.mean(d[k]['SR']) for k in seeds])}"
           f"  SPL {st.mean(st.mean(d[k]['SPL']) for k in seeds):.1f}"
           f"  wrong Dones {st.mean(st.mean(d[k]['wrong_done']) for k in seeds):.1f}")
-for lst, name in (("test200", "test (200)"), ("gen1_test100", "other generator (100)")):
-    files = [HERE / f"seed{s}_{lst}_temp{CHOSEN}.md" for s in SEEDS]
-    if not all(f.exists() for f in files):
-        continue
-    new = [ours(f) for f in files]; old = [ours(BASE / f"seed{s}_{lst}.md") for s in SEEDS]
-    print(f"{name}: rule {new[0][4]:.1f} / SPL {new[0][7]:.1f}")
-    print(f"  sampled, temperature 1 (before): {fmt([x[0] for x in old])}  L>=5 {st.mean(x[2] for x in old):.1f}")
-    print(f"  sampled, temperature {CHOSEN}:      {fmt([x[0] for x in new])}  L>=5 {st.mean(x[2] for x in new):.1f}"
-          f"  paired {paired([x[0] for x in new], [x[0] for x in old])}")
-    print(f"  sampled SPL ALL: {st.mean(x[6] for x in old):.1f} -> {st.mean(x[6] for x in new):.1f}"
-          f"  paired {paired([x[6] for x in new], [x[6] for x in old])}")
-    print(f"  wrong Dones per run (sampled): {st.mean(x[5] for x in old):.1f} -> {st.mean(x[5] for x in new):.1f}")
-    print(f"  greedy (unchanged): {fmt([x[1] for x in new])} (the files before: {fmt([x[1] for x in old])})")
-    print(f"  margin over the rule: sampled {st.mean(x[0] for x in new) - new[0][4]:+.1f} "
-          f"(before {st.mean(x[0] for x in old) - new[0][4]:+.1f}), greedy {st.mean(x[1] for x in new) - new[0][4]:+.1f}")
+compare_test_lists(HERE, BASE, f"temp{CHOSEN}", "temperature 1 (before)", f"temperature {CHOSEN}", SEEDS)
