@@ -727,6 +727,9 @@ def _sidecar(policy: nn.Module, meta: dict, ckpt: str, vocab, models: dict, obse
         "model_config": policy.config.to_dict(),
         "checkpoint": {"path": str(ckpt), "schema_version": meta.get("schema_version"),
                        "env_steps": meta.get("env_steps")},
+        # what the checkpoint's `gmn test` samples with: a sampled robot uses it unless told otherwise
+        "sampling": {"temperature": float((meta.get("evaluation") or {}).get("sample_temperature", 1.0)),
+                     "done_offset": float((meta.get("evaluation") or {}).get("sample_done_offset", 0.0))},
         "verification": verification,
         "export_seconds": export_seconds,
     }

@@ -25,6 +25,8 @@ Top-level keys::
     preprocessing    per perception model: image layout, size, colour, resize, normalisation
     model_config     the ModelConfig the policy was built from
     checkpoint       {path, schema_version, env_steps}
+    sampling         {temperature, done_offset}: the checkpoint's evaluation.sample_temperature and
+                     sample_done_offset, the defaults of ``gmn-edge run --sample`` (optional: (1, 0))
     verification     parity figures measured at export time
 """
 
@@ -36,7 +38,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from gmn_edge.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, sha256_file  # noqa: F401 - re-exported
+from gmn_edge.sidecar import BATCH, FORMAT, SIDECAR_NAME, SIDECAR_SCHEMA_VERSION, sampling_settings, sha256_file  # noqa: F401 - re-exported
 
 REQUIRED_KEYS = ("schema_version", "format", "models", "observation", "state", "vocabulary", "actions",
                  "done_action", "preprocessing", "model_config")
@@ -119,6 +121,10 @@ def validate_sidecar(sidecar: dict, source: str = "sidecar") -> None:
         raise ValueError(f"{source}: done_action={sidecar['done_action']} outside actions {sidecar['actions']}")
     if n < 1:
         raise ValueError(f"{source}: vocabulary has no categories")
+    try:
+        sampling_settings(sidecar)
+    except ValueError as e:
+        raise ValueError(f"{source}: {e}") from None
 
 
 def publish(tmp: str, path: str | os.PathLike) -> None:

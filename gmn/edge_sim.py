@@ -65,7 +65,8 @@ class SimSink:
 def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_type: int = 10,
              max_episodes: Optional[int] = None, episode_seed: int = 0, room_types: Optional[list[str]] = None,
              max_steps: Optional[int] = None, threads: int = 1, step_budget_ms: float = 1000.0,
-             sample: bool = False, seed: int = 0, sample_done_offset: float = 0.0, sample_temperature: float = 1.0,
+             sample: bool = False, seed: int = 0, sample_done_offset: Optional[float] = None,
+             sample_temperature: Optional[float] = None,
              out: Optional[str] = None) -> dict:
     """Run the exported policy through the edge runtime's loop on the benchmark; print SR/SPL.
 
@@ -83,9 +84,11 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
         sample: draw actions from softmax(logits) (``gmn-edge run --sample``) instead of argmax.
         seed: seed of the sampling; episode i uses ``(seed, i)``.
         sample_done_offset: with ``sample``, added to the Done logit before each draw
-            (``gmn-edge run --sample-done-offset``; ``evaluation.sample_done_offset`` of ``gmn test``).
+            (``gmn-edge run --sample-done-offset``; ``evaluation.sample_done_offset`` of ``gmn test``);
+            default: the model folder's ``sampling.done_offset`` (the checkpoint's config), else 0.
         sample_temperature: with ``sample``, each draw is from softmax(logits / it)
-            (``gmn-edge run --sample-temperature``; ``evaluation.sample_temperature`` of ``gmn test``).
+            (``gmn-edge run --sample-temperature``; ``evaluation.sample_temperature`` of ``gmn test``);
+            default: the model folder's ``sampling.temperature``, else 1.
         out: write the results JSON here.
     Returns:
         ``summarize(episodes)`` plus ``episodes`` (final info of each, with its ``actions``).
@@ -104,11 +107,17 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
 
     if sample_done_offset and not sample:
         raise ValueError(f"sample_done_offset={sample_done_offset!r} needs sample=True (greedy actions ignore it)")
-    if not (isinstance(sample_temperature, (int, float)) and math.isfinite(sample_temperature) and sample_temperature > 0):
+    if sample_temperature is not None and not (isinstance(sample_temperature, (int, float))
+                                               and math.isfinite(sample_temperature) and sample_temperature > 0):
         raise ValueError(f"sample_temperature={sample_temperature!r}: expected a finite number > 0")
-    if sample_temperature != 1.0 and not sample:
+    if sample_temperature not in (None, 1.0) and not sample:
         raise ValueError(f"sample_temperature={sample_temperature!r} needs sample=True (greedy actions ignore it)")
     edge = EdgeModel(model, threads=threads, perception=False)
+    # the model folder's sampling (what the checkpoint's `gmn test` plays) unless given; greedy ignores both
+    sample_temperature = edge.sampling[0] if sample_temperature is None else float(sample_temperature)
+    sample_done_offset = edge.sampling[1] if sample_done_offset is None else float(sample_done_offset)
+    if not sample:
+        sample_temperature, sample_done_offset = 1.0, 0.0
     vocabulary = edge.sidecar["model_config"]["vocabulary"]
     episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
     if room_types is not None:

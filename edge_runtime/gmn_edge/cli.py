@@ -53,13 +53,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--sample", action="store_true",
                      help="draw each action from softmax(logits) instead of argmax (how the field evaluates A3C agents)")
     run.add_argument("--seed", type=int, default=None, help="seed of --sample (default: fresh entropy)")
-    run.add_argument("--sample-done-offset", type=float, default=0.0,
+    run.add_argument("--sample-done-offset", type=float, default=None,
                      help="with --sample: add this to the Done logit before each draw (negative: Done less often; "
-                          "the stop calibration gmn test's evaluation.sample_done_offset applies; it trades SPL for SR)")
-    run.add_argument("--sample-temperature", type=float, default=1.0,
+                          "the stop calibration gmn test's evaluation.sample_done_offset applies; it trades SPL for SR; "
+                          "default: the model folder's sampling.done_offset, else 0)")
+    run.add_argument("--sample-temperature", type=float, default=None,
                      help="with --sample: draw from softmax(logits / T) (1: the policy's own distribution; towards 0: "
-                          "greedy; gmn test's evaluation.sample_temperature, which the export does not record: pass the value "
-                          "your config tests with, e.g. 0.4 for the quickstart's)")
+                          "greedy; gmn test's evaluation.sample_temperature; default: the model folder's "
+                          "sampling.temperature — what the checkpoint's config tests with, 0.4 for the quickstart's — else 1)")
     info = sub.add_parser("info", help="check a model folder and print its sidecar summary")
     info.add_argument("--model", required=True)
     return p
@@ -75,7 +76,9 @@ def cmd_info(args) -> int:
                "memory_mode": sc["model_config"].get("memory_mode"),
                "quantization": sc["models"]["policy"].get("quantization"),
                "files": {k: {"file": v["file"], "MB": round(v["bytes"] / 1e6, 2)} for k, v in sc["models"].items()},
-               "state": {s["name"]: s["shape"] for s in sc["state"]}, "verification": sc.get("verification", {})}
+               "state": {s["name"]: s["shape"] for s in sc["state"]},
+               "sampling": dict(zip(("temperature", "done_offset"), model.sampling)),
+               "verification": sc.get("verification", {})}
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -123,13 +126,14 @@ def cmd_run(args) -> int:
             try:
                 if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
                     raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
-                if args.sample_done_offset and not args.sample:
+                if args.sample_done_offset is not None and args.sample_done_offset and not args.sample:
                     raise ValueError(f"--sample-done-offset {args.sample_done_offset} needs --sample (greedy actions ignore it)")
-                if not np.isfinite(args.sample_done_offset):
+                if args.sample_done_offset is not None and not np.isfinite(args.sample_done_offset):
                     raise ValueError(f"--sample-done-offset {args.sample_done_offset}: expected a finite number")
-                if not (np.isfinite(args.sample_temperature) and args.sample_temperature > 0):
+                if args.sample_temperature is not None and not (np.isfinite(args.sample_temperature)
+                                                                and args.sample_temperature > 0):
                     raise ValueError(f"--sample-temperature {args.sample_temperature}: expected a finite number > 0")
-                if args.sample_temperature != 1.0 and not args.sample:
+                if args.sample_temperature not in (None, 1.0) and not args.sample:
                     raise ValueError(f"--sample-temperature {args.sample_temperature} needs --sample "
                                      "(greedy actions ignore it)")
                 motion = MotionState(MotionConfig.from_file(args.motion))
@@ -148,13 +152,21 @@ def cmd_run(args) -> int:
             watchdog = Watchdog(hard, sink).start()
             _err(f"model {args.model} ({model.sidecar['model_config'].get('memory_mode')}), target {args.target} "
                  f"(index {target}), camera {args.camera}, actuator {args.actuator}")
+            temperature, done_offset = model.sampling  # the model folder's, unless the flags say otherwise
+            temperature = temperature if args.sample_temperature is None else args.sample_temperature
+            done_offset = done_offset if args.sample_done_offset is None else args.sample_done_offset
+            if args.sample:
+                folder = [k for k, v in (("temperature", args.sample_temperature), ("Done offset", args.sample_done_offset))
+                          if v is None]
+                _err(f"sampled actions: softmax((logits + {done_offset:g} on Done) / {temperature:g})"
+                     + (" (the model folder's)" if len(folder) == 2 else f" ({folder[0]} from the model folder)" if folder else ""))
             try:
                 frames.open()
                 result = run_episode(model.policy, CameraSource(frames, model), sink, target, model.actions,
                                      model.done_action, motion, config, watchdog=watchdog,
                                      log=None if args.quiet else _err,
                                      rng=np.random.default_rng(args.seed) if args.sample else None,
-                                     done_offset=args.sample_done_offset, temperature=args.sample_temperature)
+                                     done_offset=done_offset, temperature=temperature)
             except EdgeFault as fault:
                 _err(f"{fault.kind} fault: {fault}; {stop_report(getattr(fault, 'stop_sent', None))}, "
                      f"exiting ({fault.exit_code})")

@@ -22,7 +22,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from gmn_edge.faults import CameraFault, ModelMismatch
-from gmn_edge.sidecar import READABLE_SCHEMAS, SIDECAR_NAME, feature_mismatch, observation_inputs, sha256_file
+from gmn_edge.sidecar import (READABLE_SCHEMAS, SIDECAR_NAME, feature_mismatch, observation_inputs, sampling_settings,
+                              sha256_file)
 
 PERCEPTION_KEYS = ("resnet", "det_features", "det_boxes", "det_scores")
 """The observation arrays ``perceive`` computes from a frame (the loop adds ``target``)."""
@@ -205,6 +206,10 @@ class EdgeModel:
         self.categories = list(sc["vocabulary"]["categories"])
         self.actions = list(sc["actions"])
         self.done_action = int(sc["done_action"])
+        try:  # (temperature, Done offset) of a sampled robot unless its flags say otherwise
+            self.sampling = sampling_settings(sc)
+        except ValueError as e:
+            raise ModelMismatch(f"{self.model_dir / SIDECAR_NAME}: {e}") from None
         models = sc["models"]
         self.policy = PolicyRunner(load_checked_session(self.model_dir, "policy", models["policy"], threads, check_digest,
                                                          spinning), sc)

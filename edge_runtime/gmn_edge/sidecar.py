@@ -40,6 +40,24 @@ def observation_inputs(sidecar: dict) -> list[dict]:
     return list(observation)
 
 
+def sampling_settings(sidecar: dict) -> tuple[float, float]:
+    """(temperature, Done-logit offset) a sampled robot draws with: the sidecar's ``sampling`` (what the
+    checkpoint's ``gmn test`` plays, ``evaluation.sample_temperature`` / ``sample_done_offset``); (1, 0) for
+    an export without it. ValueError naming the key when a value is not a finite number (temperature > 0)."""
+    s = sidecar.get("sampling")
+    if s is None:
+        return 1.0, 0.0
+    if not isinstance(s, dict):
+        raise ValueError(f"sampling={s!r}: expected an object {{temperature, done_offset}}")
+    t, off = s.get("temperature", 1.0), s.get("done_offset", 0.0)
+    for key, v in (("temperature", t), ("done_offset", off)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
+            raise ValueError(f"sampling.{key}={v!r}: expected a finite number")
+    if t <= 0:
+        raise ValueError(f"sampling.temperature={t!r}: expected a number > 0")
+    return float(t), float(off)
+
+
 def feature_mismatch(trained: dict, exported: dict) -> list[str]:
     """The feature-source fields (sidecar ``features``) where the exported perception differs from
     what the policy was trained on; a field the export does not produce (None) is not compared."""

@@ -118,3 +118,37 @@ def test_a_schema_1_sidecar_still_runs(copy_model, frames_dir, capsys):
     assert EdgeModel(m, perception=False).policy.obs_keys == ["resnet", "det_features", "det_boxes", "det_scores", "target"]
     code, out = run(m, frames_dir, capsys, "--max-steps", "2")
     assert code in (0, 1) and "refused" not in out.err
+
+
+def test_the_export_records_the_checkpoints_sampling_and_the_robot_uses_it(edge_checkpoints, tmp_path, frames_dir,
+                                                                          copy_model, capsys):
+    import torch
+
+    from gmn.export.onnx_export import export
+
+    ck = torch.load(edge_checkpoints["stream"], map_location="cpu", weights_only=False)
+    ck["gmn"]["evaluation"] = {"sample_temperature": 0.4, "sample_done_offset": -1.0}  # what its `gmn test` samples with
+    torch.save(ck, tmp_path / "sampled.ckpt")
+    export(str(tmp_path / "sampled.ckpt"), str(tmp_path / "out"), resnet=False, verify=False)
+    sc = json.loads((tmp_path / "out" / "gmn_model.json").read_text())
+    assert sc["sampling"] == {"temperature": 0.4, "done_offset": -1.0}
+    assert EdgeModel(tmp_path / "out", perception=False).sampling == (0.4, -1.0)
+
+    m = copy_model()  # an export of a checkpoint without evaluation settings: the neutral ones
+    assert EdgeModel(m).sampling == (1.0, 0.0)
+    edit_sidecar(m, lambda s: s.__setitem__("sampling", {"temperature": 0.4, "done_offset": 0.0}))
+    code, out = run(m, frames_dir, capsys, "--actuator", "stdout", "--max-steps", "2", "--sample", "--seed", "0")
+    assert code != EXIT_REFUSED and "softmax((logits + 0 on Done) / 0.4) (the model folder's)" in out.err
+    code, out = run(m, frames_dir, capsys, "--actuator", "stdout", "--max-steps", "2", "--sample", "--seed", "0",
+                    "--sample-temperature", "1")
+    assert code != EXIT_REFUSED and "/ 1) (Done offset from the model folder)" in out.err  # the flag wins
+    code, out = run(m, frames_dir, capsys, "--actuator", "stdout", "--max-steps", "2")
+    assert code != EXIT_REFUSED and "sampled actions" not in out.err  # greedy: the folder's sampling plays no part
+
+
+@pytest.mark.parametrize("bad", [{"temperature": 0.0}, {"temperature": "0.4"}, {"done_offset": float("nan")}, [0.4]])
+def test_a_sidecar_sampling_that_is_not_finite_is_refused(copy_model, bad):
+    m = copy_model()
+    edit_sidecar(m, lambda s: s.__setitem__("sampling", bad))
+    with pytest.raises(ModelMismatch, match="sampling"):
+        EdgeModel(m)
