@@ -713,6 +713,7 @@ def _check_single_files(models: dict) -> None:
 def _sidecar(policy: nn.Module, meta: dict, ckpt: str, vocab, models: dict, observation: list[dict],
              state_entries: list[dict], preprocessing: dict, verification: dict, export_seconds: float) -> dict:
     """The sidecar dict (layout: ``export/sidecar.py``)."""
+    evaluation = meta.get("evaluation") or {}
     return {
         "schema_version": SIDECAR_SCHEMA_VERSION,
         "format": FORMAT,
@@ -728,8 +729,8 @@ def _sidecar(policy: nn.Module, meta: dict, ckpt: str, vocab, models: dict, obse
         "checkpoint": {"path": str(ckpt), "schema_version": meta.get("schema_version"),
                        "env_steps": meta.get("env_steps")},
         # what the checkpoint's `gmn test` samples with: a sampled robot uses it unless told otherwise
-        "sampling": {"temperature": float((meta.get("evaluation") or {}).get("sample_temperature", 1.0)),
-                     "done_offset": float((meta.get("evaluation") or {}).get("sample_done_offset", 0.0))},
+        "sampling": {"temperature": float(evaluation.get("sample_temperature", 1.0)),
+                     "done_offset": float(evaluation.get("sample_done_offset", 0.0))},
         "verification": verification,
         "export_seconds": export_seconds,
     }

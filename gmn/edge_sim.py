@@ -17,7 +17,6 @@ code path. SR/SPL are reported with ``gmn.eval.metrics.summarize``, like ``gmn t
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Optional
 
@@ -104,12 +103,11 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     from gmn_edge.loop import LoopConfig, run_episode
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
+    from gmn_edge.sidecar import check_sampling
 
     if sample_done_offset and not sample:
         raise ValueError(f"sample_done_offset={sample_done_offset!r} needs sample=True (greedy actions ignore it)")
-    if sample_temperature is not None and not (isinstance(sample_temperature, (int, float))
-                                               and math.isfinite(sample_temperature) and sample_temperature > 0):
-        raise ValueError(f"sample_temperature={sample_temperature!r}: expected a finite number > 0")
+    check_sampling(sample_temperature, sample_done_offset, ("sample_temperature", "sample_done_offset"))
     if sample_temperature not in (None, 1.0) and not sample:
         raise ValueError(f"sample_temperature={sample_temperature!r} needs sample=True (greedy actions ignore it)")
     edge = EdgeModel(model, threads=threads, perception=False)

@@ -118,6 +118,7 @@ def cmd_run(args) -> int:
     from gmn_edge.loop import CameraSource, LoopConfig, Watchdog, run_episode, stop_report
     from gmn_edge.model import EdgeModel
     from gmn_edge.motion import MotionConfig, MotionState
+    from gmn_edge.sidecar import check_sampling
 
     sink = frames = watchdog = None
     with _signals_raise_terminated():
@@ -126,13 +127,10 @@ def cmd_run(args) -> int:
             try:
                 if args.max_steps < 1 or args.step_budget_ms <= 0 or args.frame_timeout_s <= 0 or args.threads < 1:
                     raise ValueError("--max-steps, --threads must be >= 1 and --step-budget-ms, --frame-timeout-s > 0")
-                if args.sample_done_offset is not None and args.sample_done_offset and not args.sample:
+                if args.sample_done_offset and not args.sample:
                     raise ValueError(f"--sample-done-offset {args.sample_done_offset} needs --sample (greedy actions ignore it)")
-                if args.sample_done_offset is not None and not np.isfinite(args.sample_done_offset):
-                    raise ValueError(f"--sample-done-offset {args.sample_done_offset}: expected a finite number")
-                if args.sample_temperature is not None and not (np.isfinite(args.sample_temperature)
-                                                                and args.sample_temperature > 0):
-                    raise ValueError(f"--sample-temperature {args.sample_temperature}: expected a finite number > 0")
+                check_sampling(args.sample_temperature, args.sample_done_offset,
+                               ("--sample-temperature", "--sample-done-offset"))
                 if args.sample_temperature not in (None, 1.0) and not args.sample:
                     raise ValueError(f"--sample-temperature {args.sample_temperature} needs --sample "
                                      "(greedy actions ignore it)")

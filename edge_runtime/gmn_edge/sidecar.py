@@ -7,6 +7,7 @@ torch. The keys themselves are described in ``export/sidecar.py`` and docs/expor
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 
 SIDECAR_NAME = "gmn_model.json"
@@ -40,6 +41,17 @@ def observation_inputs(sidecar: dict) -> list[dict]:
     return list(observation)
 
 
+def check_sampling(temperature, done_offset, names: tuple[str, str] = ("temperature", "done_offset")) -> None:
+    """ValueError naming the value (``names``: how the caller calls them) unless each one given is a finite
+    number and the temperature > 0; None is not given. The one check of the sidecar, ``gmn-edge run``'s
+    flags and ``gmn edge-sim``'s arguments."""
+    for name, v, positive in ((names[0], temperature, True), (names[1], done_offset, False)):
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
+            raise ValueError(f"{name}={v!r}: expected a finite number{' > 0' if positive else ''}")
+
+
 def sampling_settings(sidecar: dict) -> tuple[float, float]:
     """(temperature, Done-logit offset) a sampled robot draws with: the sidecar's ``sampling`` (what the
     checkpoint's ``gmn test`` plays, ``evaluation.sample_temperature`` / ``sample_done_offset``); (1, 0) for
@@ -50,11 +62,7 @@ def sampling_settings(sidecar: dict) -> tuple[float, float]:
     if not isinstance(s, dict):
         raise ValueError(f"sampling={s!r}: expected an object {{temperature, done_offset}}")
     t, off = s.get("temperature", 1.0), s.get("done_offset", 0.0)
-    for key, v in (("temperature", t), ("done_offset", off)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
-            raise ValueError(f"sampling.{key}={v!r}: expected a finite number")
-    if t <= 0:
-        raise ValueError(f"sampling.temperature={t!r}: expected a number > 0")
+    check_sampling(t, off, ("sampling.temperature", "sampling.done_offset"))
     return float(t), float(off)
 
 

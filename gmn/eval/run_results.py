@@ -101,7 +101,7 @@ def sampling_note(offset: float | None = None, temperature: float | None = None)
     and ``evaluation.sample_temperature``; each part empty at its neutral value (0 / 1) or None.
     The one wording of the results heading, ``gmn quickstart`` and ``gmn edge-sim``."""
     note = f", Done logit {offset:+.1f}" if offset else ""
-    return note + (f", temperature {temperature:g}" if temperature not in (None, 1, 1.0) else "")
+    return note + (f", temperature {temperature:g}" if temperature not in (None, 1.0) else "")
 
 
 def run_markdown(results: dict) -> str:
