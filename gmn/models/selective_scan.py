@@ -12,8 +12,9 @@ under ``torch.no_grad()`` (docs/training.md, *Throughput*).
 
 *Why*: in eager PyTorch every token of the scan is ~6 ops over a (B, d_state, d_inner) tensor, and
 their autograd graph is as many again — ~70 % of a quickstart training step (docs/training.md).
-Here a token is one pass over h in registers/L1, and the backward recomputes the forward states of
-one sequence at a time (a few hundred KB) instead of storing them.
+Here a token is one pass over h in registers/L1, and the backward recomputes the forward states and
+decays of one sequence at a time (a few hundred KB) instead of storing them; keeping the decays
+of the recompute saves the backward a second ``exp`` per element (bitwise the same gradients).
 
 The C source below is compiled on first use with the system C compiler into
 ``$GMN_KERNEL_CACHE`` (default ``~/.cache/gmn/kernels``; no torch headers, < 1 s) and called via
@@ -193,41 +194,59 @@ void gmn_inner_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     free(h);
 }
 
-/* Backward of sequences [b0, b1): recomputes the states of one sequence, then runs the recurrence
-   in reverse. dy (B, L, D); dhT (B, S, D) or NULL. Writes du, ddt (B, L, D), dB, dC (B, L, S),
+/* The states of one sequence for the backward: hs[0] = h0 (or zeros), hs[t+1] = h_t, and the decay
+   of each step as[t] = keep_t * exp(dt_t A) (the same products as `advance`, without y). */
+static void recompute(int64_t L, int64_t S, int64_t D, const float *u, const float *dt, const float *At,
+                      const float *Bm, const float *h0, const float *keep, int64_t b, float *hs, float *as) {
+    load_state(hs, h0, b, S, D);
+    for (int64_t t = 0; t < L; ++t) {
+        const int64_t bt = b * L + t;
+        const float k = keep ? keep[bt] : 1.0f;
+        const float *ut = u + bt * D, *dtt = dt + bt * D, *Bt = Bm + bt * S;
+        for (int64_t n = 0; n < S; ++n) {
+            const float bn = Bt[n];
+            const float *hpn = hs + (t * S + n) * D, *an = At + n * D;
+            float *hn = hs + ((t + 1) * S + n) * D, *a = as + (t * S + n) * D;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) {
+                const float ad = k * exp_neg(dtt[d] * an[d]);
+                a[d] = ad;
+                hn[d] = ad * hpn[d] + dtt[d] * ut[d] * bn;
+            }
+        }
+    }
+}
+
+/* Backward of sequences [b0, b1): recomputes the states and decays of one sequence, then runs the
+   recurrence in reverse. dy (B, L, D); dhT (B, S, D) or NULL. Writes du, ddt (B, L, D), dB, dC (B, L, S),
    dh0 (B, S, D) (if not NULL) and adds into dAt (S, D) (one buffer per caller thread). */
 void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
                   const float *u, const float *dt, const float *At, const float *Bm, const float *Cm,
                   const float *h0, const float *keep, const float *dy, const float *dhT,
                   float *du, float *ddt, float *dAt, float *dB, float *dC, float *dh0) {
-    float *hs = (float *)malloc(sizeof(float) * (L + 1) * S * D); /* hs[0] = h0, hs[t+1] = h_t */
+    float *hs = (float *)malloc(sizeof(float) * (L + 1) * S * D);
+    float *as = (float *)malloc(sizeof(float) * L * S * D);
     float *dh = (float *)malloc(sizeof(float) * S * D);
-    float *y_unused = (float *)malloc(sizeof(float) * D);
     for (int64_t b = b0; b < b1; ++b) {
-        load_state(hs, h0, b, S, D);
-        for (int64_t t = 0; t < L; ++t) {
-            const int64_t bt = b * L + t;
-            advance(S, D, keep ? keep[bt] : 1.0f, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S,
-                    hs + t * S * D, hs + (t + 1) * S * D, y_unused);
-        }
+        recompute(L, S, D, u, dt, At, Bm, h0, keep, b, hs, as);
         if (dhT) memcpy(dh, dhT + b * S * D, sizeof(float) * S * D);
         else memset(dh, 0, sizeof(float) * S * D);
         for (int64_t t = L - 1; t >= 0; --t) {
             const int64_t bt = b * L + t;
             const float *ut = u + bt * D, *dtt = dt + bt * D, *dyt = dy + bt * D;
-            const float k = keep ? keep[bt] : 1.0f;
             float *dut = du + bt * D, *ddtt = ddt + bt * D;
             memset(dut, 0, sizeof(float) * D);
             memset(ddtt, 0, sizeof(float) * D);
             for (int64_t n = 0; n < S; ++n) {
                 const float bn = Bm[bt * S + n], cn = Cm[bt * S + n];
                 const float *hp = hs + (t * S + n) * D, *hn = hs + ((t + 1) * S + n) * D, *an = At + n * D;
+                const float *at = as + (t * S + n) * D;
                 float *dhn = dh + n * D, *dan = dAt + n * D;
                 float sc = 0.0f, sb = 0.0f;
                 #pragma omp simd reduction(+:sc, sb)
                 for (int64_t d = 0; d < D; ++d) {
                     const float g = dhn[d] + dyt[d] * cn;       /* dL/dh_t */
-                    const float a = k * exp_neg(dtt[d] * an[d]); /* dh_t/dh_{t-1} */
+                    const float a = at[d];                       /* dh_t/dh_{t-1} */
                     const float ga = g * a * hp[d];              /* through exp(Δ A) */
                     sc += dyt[d] * hn[d];
                     sb += g * dtt[d] * ut[d];
@@ -242,8 +261,8 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
         }
         if (dh0) memcpy(dh0 + b * S * D, dh, sizeof(float) * S * D);
     }
-    free(y_unused);
     free(dh);
+    free(as);
     free(hs);
 }
 

@@ -121,7 +121,7 @@ def test_disabled_by_environment(monkeypatch):
 
 
 def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
-    """Each ``#pragma omp simd`` loop (the forward token and the backward token) is vectorised: with
+    """Each ``#pragma omp simd`` loop (the forward token, the backward's recompute and its token) is vectorised: with
     gcc's default -ftrapping-math they silently stayed scalar, 6.5x slower (docs/training.md)."""
     import os
     import shutil
@@ -137,7 +137,7 @@ def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
                             capture_output=True, text=True, check=True).stderr
     lines = fused._SOURCE.splitlines()
     simd_loops = [i + 2 for i, line in enumerate(lines) if "#pragma omp simd" in line]  # 1-based line after it
-    assert len(simd_loops) == 7  # scan fwd, scan bwd, conv + SiLU (3), inner (2)
+    assert len(simd_loops) == 8  # scan fwd, the backward's recompute, scan bwd, conv + SiLU (3), inner (2)
     vectorised = {int(m) for m in re.findall(r"scan\.c:(\d+):\d+: optimized: loop vectorized", report)}
     for n in simd_loops:  # gcc names the loop's line or its body's first line
         assert vectorised & {n, n + 1}, (n, report)
