@@ -52,12 +52,7 @@ class TargetAttention(nn.Module):
         """
         b, n, t, d = memory.shape
         h, dh = self.heads, d // self.heads
-        # Per-head products as (h, rows, ·) @ (h, ·, ·) batches: a matmul that broadcasts the
-        # weights over (B, N) would materialise one weight copy per row in PyTorch.
-        q = self.q_proj(self.text_proj(target_text)).view(b, h, dh)  # (B, h, dh)
-        w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
-        q_k = (q.transpose(0, 1) @ w_k).transpose(0, 1)  # W_k,hᵀ q_h: (B, h, d)
-        q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (B, h)
+        q_k, q_b = self._query_side(target_text)  # (B, h, d), (B, h)
         tracks = memory  # (B, N, T, d)
         scores = (tracks @ q_k.transpose(1, 2).unsqueeze(1)).transpose(2, 3)  # (B, N, h, T)
         scores = (scores + q_b.view(b, 1, h, 1)) / dh**0.5
@@ -68,6 +63,44 @@ class TargetAttention(nn.Module):
         out = out.view(h, b, n, dh).permute(1, 2, 0, 3)  # (B, N, h, dh)
         out = out + weights.sum(-1, keepdim=True) * self.v_proj.bias.view(h, dh)  # + b_v,h Σ_t w_t
         return self.out_proj(out.reshape(b, n, d))
+
+    def _query_side(self, target_text: Tensor) -> tuple[Tensor, Tensor]:
+        """target_text (R, k) -> (W_k,hᵀ q_h (R, h, d), q_h · b_k,h (R, h)) for R query rows."""
+        d = self.k_proj.weight.shape[1]
+        h, dh = self.heads, d // self.heads
+        # Per-head products as (h, rows, ·) @ (h, ·, ·) batches: a matmul that broadcasts the
+        # weights over (B, N) would materialise one weight copy per row in PyTorch.
+        q = self.q_proj(self.text_proj(target_text)).view(-1, h, dh)  # (R, h, dh)
+        w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
+        q_k = (q.transpose(0, 1) @ w_k).transpose(0, 1)  # W_k,hᵀ q_h: (R, h, d)
+        q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (R, h)
+        return q_k, q_b
+
+    def forward_windows(self, target_text: Tensor, seq: Tensor, slot_valid: Tensor) -> Tensor:
+        """``forward`` for every step of a rollout whose memories are windows of one sequence.
+
+        target_text (L·B, k), step-major (row t·B + b); seq (B, N, S, d): each track's slots, oldest
+        first; slot_valid (L, B, S) bool: the slots step t's memory holds and has filled
+        (``gmn.models.temporal.fifo_windows``). Returns H (L·B, N, d), what ``forward`` gives on the
+        stacked memories, to float rounding (tested). *Why*: the stacked (L·B, N, T, d) memories
+        are L copies of the same slots, and their per-(row, track) products are thousands of tiny
+        matmuls; here each env's scores are one (N·S, d) @ (d, L·h) product and each track's pooling
+        one (L·h, S) @ (S, d) (docs/training.md, *Throughput*)."""
+        b, n, slots, d = seq.shape
+        length = slot_valid.shape[0]
+        h, dh = self.heads, d // self.heads
+        q_k, q_b = self._query_side(target_text)  # (L·B, h, d), (L·B, h)
+        q_k = q_k.view(length, b, h, d).permute(1, 3, 0, 2).reshape(b, d, length * h)  # (B, d, L·h)
+        scores = (seq.reshape(b, n * slots, d) @ q_k).view(b, n, slots, length, h).permute(0, 1, 3, 4, 2)  # (B, N, L, h, S)
+        scores = (scores + q_b.view(length, b, h).permute(1, 0, 2).reshape(b, 1, length, h, 1)) / dh**0.5
+        weights = masked_softmax(scores, slot_valid.permute(1, 0, 2).reshape(b, 1, length, 1, slots))  # (B, N, L, h, S)
+        pooled = weights.reshape(b, n, length * h, slots) @ seq  # Σ_s w_s m_s: (B, N, L·h, d)
+        w_v = self.v_proj.weight.view(h, dh, d).transpose(1, 2)  # (h, d, dh)
+        out = pooled.view(b, n, length, h, d).permute(3, 2, 0, 1, 4).reshape(h, length * b * n, d) @ w_v  # (h, L·B·N, dh)
+        out = out.view(h, length * b, n, dh).permute(1, 2, 0, 3)  # (L·B, N, h, dh)
+        w_sum = weights.sum(-1).permute(2, 0, 1, 3).reshape(length * b, n, h, 1)  # Σ_s w_s
+        out = out + w_sum * self.v_proj.bias.view(h, dh)  # + b_v,h Σ_s w_s
+        return self.out_proj(out.reshape(length * b, n, d))
 
     def reference_forward(self, target_text: Tensor, memory: Tensor, valid: Tensor) -> Tensor:
         """``forward`` written the usual way (project every memory slot to keys/values); for tests."""

@@ -27,7 +27,7 @@ from gmn.models.config import ModelConfig
 from gmn.models.fusion import Fusion, TargetAttention
 from gmn.models.spatial import SpatialGraph
 from gmn.models.state import PolicyState, field_shapes, reset_rows
-from gmn.models.temporal import TemporalScan, push
+from gmn.models.temporal import TemporalScan, fifo_windows, push
 from gmn.observation import OBS_KEYS, RESNET_CELLS, observation_spec
 
 
@@ -198,8 +198,8 @@ class GraphMambaNavPolicy(nn.Module):
             target = flat["target"]
             x = self.spatial(self.text_embeddings, flat["det_features"], flat["det_boxes"], flat["det_scores"], target)
             x = x.view(length, batch, *x.shape[1:])  # X_t for every step: (L, B, N, d)
-            memory, valid, conv, ssm, read, read_valid = self._temporal_sequence(x, keep, memory, valid, conv, ssm)
-            attended = self.attention(self.text_embeddings.index_select(0, target), read, read_valid)  # (L·B, N, d)
+            query = self.text_embeddings.index_select(0, target)  # e_{i*} of every step: (L·B, k)
+            memory, valid, conv, ssm, attended = self._temporal_sequence(x, keep, memory, valid, conv, ssm, query)  # H (L·B, N, d)
         prev_view = state0.prev_view
         if self.config.view_change:  # each step's view against the step before's (0 after a reset)
             views = flat["resnet"].mean(1).flatten(1).view(length, batch, -1)  # (L, B, 49)
@@ -264,22 +264,32 @@ class GraphMambaNavPolicy(nn.Module):
             cs.append(c_l)
         return x, torch.stack(hs), torch.stack(cs)
 
-    def _temporal_sequence(self, x: Tensor, keep: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
-        """The temporal scan over a rollout: x (L, B, N, d), keep (L, B). Returns the final
-        (memory, valid, conv, ssm) and what the attention reads at every step, flattened to
-        (L·B, N, T, d) and (L·B, T). ``stream`` scans every track over all L steps first
-        (``TemporalScan.scan_stream``, resets from keep) and the loop only pushes its outputs;
-        ``window`` pushes in the loop and rescans every step's window in one batched scan afterwards
-        (the windows are independent given the memory); ``write_back`` steps the module."""
+    def _temporal_sequence(self, x: Tensor, keep: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor,
+                           query: Tensor):
+        """The temporal scan and the target attention over a rollout: x (L, B, N, d), keep (L, B),
+        query (L·B, k) the target embedding of every step. Returns the final (memory, valid, conv,
+        ssm) and H (L·B, N, d) of every step. ``stream`` scans every track over all L steps first
+        (``TemporalScan.scan_stream``, resets from keep); then, as without the temporal scan
+        (``raw``), every step's memory is a window of one sequence — memory0's slots followed by
+        the L pushed values — which the attention reads in place (``fifo_windows``,
+        ``TargetAttention.forward_windows``). ``window`` pushes in a loop and rescans every step's
+        window in one batched scan afterwards (the windows are independent given the memory);
+        ``write_back`` steps the module."""
         length = keep.shape[0]
         temporal = self.temporal
         mode = temporal.config.memory_mode if temporal.config.temporal_scan else "raw"
-        batched = mode in ("window", "stream")
-        if mode == "stream":  # the scan of every track over all L steps at once; the loop only pushes
+        if mode == "stream":
             x, conv, ssm = temporal.scan_stream(x, keep, conv, ssm)
+        if mode in ("stream", "raw"):
+            seq = torch.cat([memory, x.permute(1, 2, 0, 3)], 2)  # (B, N, T + L, d)
+            slot_valid = fifo_windows(keep, valid, memory.shape[2])  # (L, B, T + L)
+            attended = self.attention.forward_windows(query, seq, slot_valid)
+            valid = slot_valid[-1, :, length:].to(valid.dtype)  # the memory after the last push: (B, T)
+            memory = seq[:, :, length:] * valid[:, None, :, None]  # unfilled slots 0, as reset_rows leaves them
+            return memory, valid, conv, ssm, attended
         reads, valids = [], []
         for t in range(length):
-            if batched:
+            if mode == "window":
                 memory, valid = (reset_rows(x_, keep[t]) for x_ in (memory, valid))
                 memory, valid = push(memory, valid, x[t])
                 read = memory
@@ -292,7 +302,7 @@ class GraphMambaNavPolicy(nn.Module):
         read_valid = torch.stack(valids).flatten(0, 1)  # (L·B, T)
         if mode == "window":
             read = temporal.scan(read, read_valid)
-        return memory, valid, conv, ssm, read, read_valid
+        return memory, valid, conv, ssm, self.attention(query, read, read_valid)
 
     # -- convenience for rollouts / evaluation ----------------------------------------------------
     def act(self, obs: dict[str, Tensor], state: PolicyState, deterministic: bool = False,

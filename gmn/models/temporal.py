@@ -43,6 +43,27 @@ def push(memory: Tensor, valid: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
     return memory, valid
 
 
+def fifo_windows(keep: Tensor, valid0: Tensor, memory_length: int) -> Tensor:
+    """Which slots of a rollout's track sequence every step's FIFO memory holds, as a mask.
+
+    The sequence is [memory0's T slots, then the value pushed at each of the L steps] (S = T + L
+    slots); keep (L, B) = 0 resets the memory before step t's push; valid0 (B, T) = memory0's
+    filled slots. Returns (L, B, S) bool: step t's memory after its push is slots t+1 … t+T of the
+    sequence (``push``'s order, oldest first), of which those pushed at or after the last reset
+    ≤ t — and memory0's slots only while no reset came and where valid0 is 1 — are filled. So
+    ``forward_sequence`` reads every step's memory as a window of one tensor instead of stacking
+    L copies of it (docs/training.md, *Throughput*)."""
+    length, batch = keep.shape
+    slots = memory_length + length
+    t = torch.arange(length, device=keep.device).view(length, 1, 1)
+    s = torch.arange(slots, device=keep.device).view(1, 1, slots)
+    steps = torch.arange(length, device=keep.device).view(length, 1).expand(length, batch)
+    last_reset = torch.where(keep == 0, steps, torch.full_like(steps, -slots)).cummax(0).values  # (L, B)
+    held = (s >= t + 1) & (s <= t + memory_length) & (s >= memory_length + last_reset.unsqueeze(-1))
+    filled = torch.cat([valid0 > 0, torch.ones(batch, length, dtype=torch.bool, device=keep.device)], 1)  # (B, S)
+    return held & filled.unsqueeze(0)
+
+
 class TemporalScan(nn.Module):
     """FIFO memory + L_t MambaTime (or causal Transformer) layers over object tracks."""
 

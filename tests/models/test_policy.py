@@ -147,7 +147,7 @@ def test_eager_step_equals_the_traced_step_with_nn_lstm(embeddings, monkeypatch)
         torch.testing.assert_close(x, y, atol=1e-5, rtol=1e-4)
 
 
-@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline", "view_change"])
+@pytest.mark.parametrize("variant", ["window", "stream", "write_back", "baseline", "view_change", "ts_off"])
 def test_forward_sequence_gradients_equal_the_step_loop(embeddings, variant):
     """The update's fast paths (encoder over L·B, observed-pairs GINE, the LSTM cell written out,
     the stream scan) give the step loop's gradients, resets and a 2-layer LSTM included."""
