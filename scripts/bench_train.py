@@ -5,7 +5,9 @@
 Each row builds the policy of a config, steps ``num_envs`` in-process envs for ``rollout_steps``
 steps, replays the rollout with backprop through time and steps Adam — exactly one training step of
 `gmn fit` — and reports the median over ``--iters`` iterations (after one warm-up). The paper rows
-use fewer envs and shorter rollouts than training would (CPU time), which the table states.
+use fewer envs and shorter rollouts than training would (CPU time), which the table states;
+``--paper_envs 12 --paper_steps 50`` runs them at configs/ai2thor.yaml's own rollout shape
+(``--paper_models mamba:stream --skip_quickstart``: that row alone).
 
 Old and new side by side, in one run and interleaved iteration by iteration: ``old`` replays the
 rollout as the literal step loop (``forward_sequence_steps``), reads every observation from
@@ -108,16 +110,27 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=4,
                     help="unrecorded quickstart iterations first (each env parses every scene it meets once)")
     ap.add_argument("--skip_paper", action="store_true", help="only the quickstart row")
+    ap.add_argument("--skip_quickstart", action="store_true", help="only the paper rows")
+    ap.add_argument("--paper_envs", type=int, default=4, help="envs of the paper rows (configs/ai2thor.yaml trains 12)")
+    ap.add_argument("--paper_steps", type=int, default=8, help="rollout steps of the paper rows (configs/ai2thor.yaml: 50)")
+    ap.add_argument("--paper_models", nargs="+", default=["mamba:window", "mamba:stream", "transformer:window"],
+                    help="paper rows as sequence_model:memory_mode")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     qs = yaml.safe_load(open("configs/quickstart.yaml"))["model"]
     a = qs["algo"]
-    rows = bench(f"quickstart ({a['num_envs']} envs × {a['rollout_steps']} steps)", ModelConfig(**qs["config"]),
-                 args.data_dir, a["num_envs"], a["rollout_steps"], args.iters, dagger_replay=a.get("dagger_replay", 0), warmup=args.warmup)
+    rows = []
+    if not args.skip_quickstart:
+        rows += bench(f"quickstart ({a['num_envs']} envs × {a['rollout_steps']} steps)", ModelConfig(**qs["config"]),
+                      args.data_dir, a["num_envs"], a["rollout_steps"], args.iters,
+                      dagger_replay=a.get("dagger_replay", 0), warmup=args.warmup)
     if not args.skip_paper:
-        for seq, mode in [("mamba", "window"), ("mamba", "stream"), ("transformer", "window")]:
+        envs, steps = args.paper_envs, args.paper_steps
+        for spec in args.paper_models:
+            seq, mode = spec.split(":")
             cfg = ModelConfig(sequence_model=seq, memory_mode=mode)  # paper size: d 256, T 35, LSTM 2×512
-            rows += bench(f"paper {seq} {mode} (4 envs × 8 steps)", cfg, args.data_dir, 4, 8, max(1, args.iters - 1))
+            rows += bench(f"paper {seq} {mode} ({envs} envs × {steps} steps)", cfg, args.data_dir, envs, steps,
+                          max(1, args.iters - 1))
     load = os.getloadavg()[0]
     print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load:.2f}, CPU, data {args.data_dir}\n")
     print("| config | params (M) | env steps/s (rollout + update) | rollout only (steps/s) | update (s) |")

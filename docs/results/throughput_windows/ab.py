@@ -1,0 +1,121 @@
+"""In-process A/B of the training update before and after 2026-12-24 (latest): one process, the two
+variants alternating iteration by iteration on their own runners (so load drifts hit both).
+
+    python docs/results/throughput_windows/ab.py [--threads 2] [--iters 8] [--rows quickstart paper:stream:4x8 paper:stream:12x50]
+
+*before* = 6d14f81's fused-scan library (its C source read from git) and its
+``_temporal_sequence`` (every step's memory reset, pushed and stacked: (L·B, N, T, d), then
+``TargetAttention.forward``); *after* = this checkout's (the backward keeps the recompute's decays;
+the stream memory read as windows of one sequence, ``TargetAttention.forward_windows``). Rows:
+the quickstart's DAgger step (16 envs × 16 steps, one replay) and the paper-size stream model's
+A2C step at E envs × L steps (``scripts/bench_train.py``'s runner). Prints a Markdown table with
+the load average (docs/training.md, *Throughput*).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+import yaml
+
+ROOT = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from bench_train import _Runner  # noqa: E402
+
+from gmn.models import policy as policy_module  # noqa: E402
+from gmn.models import selective_scan  # noqa: E402
+from gmn.models.config import ModelConfig  # noqa: E402
+from gmn.models.state import reset_rows  # noqa: E402
+from gmn.models.temporal import push  # noqa: E402
+
+BEFORE = "6d14f81"
+
+
+def stacked_temporal_sequence(self, x, keep, memory, valid, conv, ssm, query):
+    """``_temporal_sequence`` as of 6d14f81: the loop stacks every step's memory."""
+    length, temporal = keep.shape[0], self.temporal
+    mode = temporal.config.memory_mode if temporal.config.temporal_scan else "raw"
+    batched = mode in ("window", "stream")
+    if mode == "stream":
+        x, conv, ssm = temporal.scan_stream(x, keep, conv, ssm)
+    reads, valids = [], []
+    for t in range(length):
+        if batched:
+            memory, valid = (reset_rows(x_, keep[t]) for x_ in (memory, valid))
+            memory, valid = push(memory, valid, x[t])
+            read = memory
+        else:
+            memory, valid, conv, ssm = (reset_rows(x_, keep[t]) for x_ in (memory, valid, conv, ssm))
+            read, memory, valid, conv, ssm = temporal(x[t], memory, valid, conv, ssm)
+        reads.append(read)
+        valids.append(valid)
+    read, read_valid = torch.stack(reads).flatten(0, 1), torch.stack(valids).flatten(0, 1)
+    if mode == "window":
+        read = temporal.scan(read, read_valid)
+    return memory, valid, conv, ssm, self.attention(query, read, read_valid)
+
+
+def old_scan_library(tmp: Path):
+    """6d14f81's selective_scan module (its own C source, compiled into the kernel cache)."""
+    src = subprocess.run(["git", "show", f"{BEFORE}:gmn/models/selective_scan.py"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    path = tmp / "selective_scan_before.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("selective_scan_before", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not (module.available() and selective_scan.available()):
+        raise SystemExit("the fused scan could not be built (a C compiler is needed)")
+    return module._lib
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--iters", type=int, default=8, help="recorded iterations per variant (after one warm-up)")
+    ap.add_argument("--rows", nargs="+", default=["quickstart", "paper:stream:4x8", "paper:stream:12x50"])
+    ap.add_argument("--data_dir", default="data/quickstart")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        libs = {"before": old_scan_library(Path(tmp)), "after": selective_scan._lib}
+    sequences = {"before": stacked_temporal_sequence, "after": policy_module.GraphMambaNavPolicy._temporal_sequence}
+    rows = []
+    for name in args.rows:
+        if name == "quickstart":
+            qs = yaml.safe_load(open(ROOT / "configs/quickstart.yaml"))["model"]
+            config, envs, steps, replay = ModelConfig(**qs["config"]), 16, 16, qs["algo"]["dagger_replay"]
+            label = f"quickstart DAgger step (16 envs × 16 steps, {replay} replay)"
+        else:
+            _, mode, shape = name.split(":")
+            envs, steps = map(int, shape.split("x"))
+            config, replay = ModelConfig(memory_mode=mode), None
+            label = f"paper {mode} A2C step ({envs} envs × {steps} steps)"
+        runners = {k: _Runner(config, args.data_dir, envs, steps, old=False, dagger_replay=replay) for k in libs}
+        iters = args.iters if envs * steps <= 256 else max(2, args.iters // 4)
+        for i in range(iters + 1):
+            for k, runner in runners.items():
+                selective_scan._lib = libs[k]
+                policy_module.GraphMambaNavPolicy._temporal_sequence = sequences[k]
+                runner.iteration(record=i >= 1)
+        rows.append((label, {k: r.row(k) for k, r in runners.items()}, iters))
+    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
+          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
+    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
+    print("|---|---|---|---|---|---|")
+    for label, r, iters in rows:
+        b, a = r["before"], r["after"]
+        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
