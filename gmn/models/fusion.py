@@ -52,7 +52,7 @@ class TargetAttention(nn.Module):
         """
         b, n, t, d = memory.shape
         h, dh = self.heads, d // self.heads
-        q_k, q_b = self._query_side(target_text)  # (B, h, d), (B, h)
+        q_k, q_b = self._query_side(target_text, b, d)  # (B, h, d), (B, h)
         tracks = memory  # (B, N, T, d)
         scores = (tracks @ q_k.transpose(1, 2).unsqueeze(1)).transpose(2, 3)  # (B, N, h, T)
         scores = (scores + q_b.view(b, 1, h, 1)) / dh**0.5
@@ -64,13 +64,16 @@ class TargetAttention(nn.Module):
         out = out + weights.sum(-1, keepdim=True) * self.v_proj.bias.view(h, dh)  # + b_v,h Σ_t w_t
         return self.out_proj(out.reshape(b, n, d))
 
-    def _query_side(self, target_text: Tensor) -> tuple[Tensor, Tensor]:
-        """target_text (R, k) -> (W_k,hᵀ q_h (R, h, d), q_h · b_k,h (R, h)) for R query rows."""
-        d = self.k_proj.weight.shape[1]
+    def _query_side(self, target_text: Tensor, rows, d) -> tuple[Tensor, Tensor]:
+        """target_text (R, k) -> (W_k,hᵀ q_h (R, h, d), q_h · b_k,h (R, h)) for R = ``rows`` query rows.
+
+        ``rows`` and ``d`` come from the caller's input shapes: while tracing they stay traced
+        values, so the weight reshapes below are not folded into constant 3-D MatMul weights,
+        which ``gmn export --quantize all`` would turn into int8 MatMuls that onnxruntime refuses."""
         h, dh = self.heads, d // self.heads
         # Per-head products as (h, rows, ·) @ (h, ·, ·) batches: a matmul that broadcasts the
         # weights over (B, N) would materialise one weight copy per row in PyTorch.
-        q = self.q_proj(self.text_proj(target_text)).view(-1, h, dh)  # (R, h, dh)
+        q = self.q_proj(self.text_proj(target_text)).view(rows, h, dh)  # (R, h, dh)
         w_k = self.k_proj.weight.view(h, dh, d)  # (h, dh, d)
         q_k = (q.transpose(0, 1) @ w_k).transpose(0, 1)  # W_k,hᵀ q_h: (R, h, d)
         q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (R, h)
@@ -89,7 +92,7 @@ class TargetAttention(nn.Module):
         b, n, slots, d = seq.shape
         length = slot_valid.shape[0]
         h, dh = self.heads, d // self.heads
-        q_k, q_b = self._query_side(target_text)  # (L·B, h, d), (L·B, h)
+        q_k, q_b = self._query_side(target_text, length * b, d)  # (L·B, h, d), (L·B, h)
         q_k = q_k.view(length, b, h, d).permute(1, 3, 0, 2).reshape(b, d, length * h)  # (B, d, L·h)
         scores = (seq.reshape(b, n * slots, d) @ q_k).view(b, n, slots, length, h).permute(0, 1, 3, 4, 2)  # (B, N, L, h, S)
         scores = (scores + q_b.view(length, b, h).permute(1, 0, 2).reshape(b, 1, length, h, 1)) / dh**0.5

@@ -183,8 +183,8 @@ class GraphMambaNavPolicy(nn.Module):
                 raise ValueError(f"{name}: expected shape (L, B) = ({length}, {batch}), got {got}")
         if actions.dtype.is_floating_point or (actions.numel() and (int(actions.min()) < 0 or int(actions.max()) >= self.config.num_actions)):
             raise ValueError(f"actions: expected int64 indices in [0, {self.config.num_actions})")
-        if not torch.isfinite(dones.float()).all():
-            raise ValueError("dones: contains NaN or inf")
+        if not ((dones == 0) | (dones == 1)).all():  # the episode-start flags; NaN fails too
+            raise ValueError("dones: expected 0 or 1 (1 where a new episode starts), got other values")
         self.validate_state(state0, batch)
         # Encoder over all L·B steps at once (cleanrl's ppo_atari_lstm, habitat-baselines): only the
         # parts that read the recurrent state — the temporal scan's memory and the LSTM — loop over t.

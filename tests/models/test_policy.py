@@ -277,6 +277,9 @@ def test_bad_input_raises_value_error_naming_it(embeddings):
         policy.forward_sequence(obs, torch.full((3, 2), 6), dones, s0)
     with pytest.raises(ValueError, match="dones"):
         policy.forward_sequence(obs, actions, dones[:, :1], s0)
+    for bad_done in (0.5, float("nan")):  # an episode starts or it does not: fifo_windows reads 0 as a reset
+        with pytest.raises(ValueError, match="dones: expected 0 or 1"):
+            policy.forward_sequence(obs, actions, torch.full_like(dones, bad_done), s0)
     with pytest.raises(ValueError, match=r"state.memory: expected shape \(2, 6, 5, 32\)"):
         policy.forward_sequence(obs, actions, dones, s0._replace(memory=torch.zeros(2, N, 4, 32)))
     with pytest.raises(ValueError, match="det_scores"):
