@@ -3,9 +3,9 @@ variants alternating iteration by iteration on their own runners (so load drifts
 
     python docs/results/throughput_windows/ab.py [--threads 2] [--iters 8] [--rows quickstart paper:stream:4x8 paper:stream:12x50]
 
-*before* = 6d14f81's fused-scan library (its C source read from git) and its
-``_temporal_sequence`` (every step's memory reset, pushed and stacked: (L·B, N, T, d), then
-``TargetAttention.forward``); *after* = this checkout's (the backward keeps the recompute's decays;
+*before* = 6d14f81's fused-scan library and its ``forward_sequence`` / ``_temporal_sequence``
+(every step's memory reset, pushed and stacked: (L·B, N, T, d), then ``TargetAttention.forward``),
+both read from git; *after* = this checkout's (the backward keeps the recompute's decays;
 the stream memory read as windows of one sequence, ``TargetAttention.forward_windows``). Rows:
 the quickstart's DAgger step (16 envs × 16 steps, one replay) and the paper-size stream model's
 A2C step at E envs × L steps (``scripts/bench_train.py``'s runner). Prints a Markdown table with
@@ -33,45 +33,24 @@ from bench_train import _Runner  # noqa: E402
 from gmn.models import policy as policy_module  # noqa: E402
 from gmn.models import selective_scan  # noqa: E402
 from gmn.models.config import ModelConfig  # noqa: E402
-from gmn.models.state import reset_rows  # noqa: E402
-from gmn.models.temporal import push  # noqa: E402
 
 BEFORE = "6d14f81"
 
 
-def stacked_temporal_sequence(self, x, keep, memory, valid, conv, ssm, query):
-    """``_temporal_sequence`` as of 6d14f81: the loop stacks every step's memory."""
-    length, temporal = keep.shape[0], self.temporal
-    mode = temporal.config.memory_mode if temporal.config.temporal_scan else "raw"
-    batched = mode in ("window", "stream")
-    if mode == "stream":
-        x, conv, ssm = temporal.scan_stream(x, keep, conv, ssm)
-    reads, valids = [], []
-    for t in range(length):
-        if batched:
-            memory, valid = (reset_rows(x_, keep[t]) for x_ in (memory, valid))
-            memory, valid = push(memory, valid, x[t])
-            read = memory
-        else:
-            memory, valid, conv, ssm = (reset_rows(x_, keep[t]) for x_ in (memory, valid, conv, ssm))
-            read, memory, valid, conv, ssm = temporal(x[t], memory, valid, conv, ssm)
-        reads.append(read)
-        valids.append(valid)
-    read, read_valid = torch.stack(reads).flatten(0, 1), torch.stack(valids).flatten(0, 1)
-    if mode == "window":
-        read = temporal.scan(read, read_valid)
-    return memory, valid, conv, ssm, self.attention(query, read, read_valid)
+def module_before(path: str, tmp: Path):
+    """The module at ``path`` as of 6d14f81, loaded from git beside the current one."""
+    src = subprocess.run(["git", "show", f"{BEFORE}:{path}"], cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    name = Path(path).stem + "_before"
+    (tmp / f"{name}.py").write_text(src)
+    spec = importlib.util.spec_from_file_location(name, tmp / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def old_scan_library(tmp: Path):
-    """6d14f81's selective_scan module (its own C source, compiled into the kernel cache)."""
-    src = subprocess.run(["git", "show", f"{BEFORE}:gmn/models/selective_scan.py"], cwd=ROOT, check=True,
-                         capture_output=True, text=True).stdout
-    path = tmp / "selective_scan_before.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("selective_scan_before", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    """6d14f81's fused-scan library (its own C source, compiled into the kernel cache)."""
+    module = module_before("gmn/models/selective_scan.py", tmp)
     if not (module.available() and selective_scan.available()):
         raise SystemExit("the fused scan could not be built (a C compiler is needed)")
     return module._lib
@@ -86,9 +65,13 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()
+    cls = policy_module.GraphMambaNavPolicy
     with tempfile.TemporaryDirectory() as tmp:
         libs = {"before": old_scan_library(Path(tmp)), "after": selective_scan._lib}
-    sequences = {"before": stacked_temporal_sequence, "after": policy_module.GraphMambaNavPolicy._temporal_sequence}
+        old_cls = module_before("gmn/models/policy.py", Path(tmp)).GraphMambaNavPolicy
+    # 6d14f81's replay: its forward_sequence and _temporal_sequence (which stacks every step's memory)
+    methods = {"before": (old_cls.forward_sequence, old_cls._temporal_sequence),
+               "after": (cls.forward_sequence, cls._temporal_sequence)}
     rows = []
     for name in args.rows:
         if name == "quickstart":
@@ -105,7 +88,8 @@ def main() -> None:
         for i in range(iters + 1):
             for k, runner in runners.items():
                 selective_scan._lib = libs[k]
-                policy_module.GraphMambaNavPolicy._temporal_sequence = sequences[k]
+                cls.forward_sequence, cls._temporal_sequence = methods[k]
+                runner.replay = runner.policy.forward_sequence  # the A2C rows bound it at construction
                 runner.iteration(record=i >= 1)
         rows.append((label, {k: r.row(k) for k, r in runners.items()}, iters))
     print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
