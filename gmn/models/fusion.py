@@ -79,18 +79,30 @@ class TargetAttention(nn.Module):
         q_b = (q * self.k_proj.bias.view(h, dh)).sum(-1)  # q_h · b_k,h: (R, h)
         return q_k, q_b
 
-    def forward_windows(self, target_text: Tensor, seq: Tensor, slot_valid: Tensor) -> Tensor:
+    def forward_windows(self, target_text: Tensor, seq: Tensor, slot_valid: Tensor,
+                        chunk: Optional[int] = None) -> Tensor:
         """``forward`` for every step of a rollout whose memories are windows of one sequence.
 
-        target_text (L·B, k), step-major (row t·B + b); seq (B, N, S, d): each track's slots, oldest
-        first; slot_valid (L, B, S) bool: the slots step t's memory holds and has filled
+        target_text (L·B, k), step-major (row t·B + b); seq (B, N, T + L, d): each track's slots,
+        oldest first; slot_valid (L, B, T + L) bool: the slots step t's memory holds and has filled
         (``gmn.models.temporal.fifo_windows``). Returns H (L·B, N, d), what ``forward`` gives on the
         stacked memories, to float rounding (tested). *Why*: the stacked (L·B, N, T, d) memories
         are L copies of the same slots, and their per-(row, track) products are thousands of tiny
         matmuls; here each env's scores are one (N·S, d) @ (d, L·h) product and each track's pooling
-        one (L·h, S) @ (S, d) (docs/training.md, *Throughput*)."""
+        one (L·h, S) @ (S, d) (docs/training.md, *Throughput*). Every step scores all S slots, so
+        rollouts longer than ``chunk`` steps (default max(T, 16)) go in chunks of that many, each
+        reading its own T + chunk slots: the work stays within twice the stacked form's."""
         b, n, slots, d = seq.shape
         length = slot_valid.shape[0]
+        memory_length = slots - length
+        chunk = max(memory_length, 16) if chunk is None else chunk
+        if length > chunk:
+            parts = []
+            for c0 in range(0, length, chunk):
+                c1 = min(length, c0 + chunk)
+                parts.append(self.forward_windows(target_text[c0 * b:c1 * b], seq[:, :, c0:c1 + memory_length],
+                                                  slot_valid[c0:c1, :, c0:c1 + memory_length], chunk))
+            return torch.cat(parts, 0)
         h, dh = self.heads, d // self.heads
         q_k, q_b = self._query_side(target_text, length * b, d)  # (L·B, h, d), (L·B, h)
         q_k = q_k.view(length, b, h, d).permute(1, 3, 0, 2).reshape(b, d, length * h)  # (B, d, L·h)

@@ -79,6 +79,12 @@ def test_attention_over_fifo_windows_equals_the_stacked_memories(t, length):
     seq = torch.cat([memory0, pushed.permute(1, 2, 0, 3)], 2)
     out = att.forward_windows(text, seq, slot_valid)
     torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
+    for chunk in sorted({1, 2, max(1, length - 1)}):  # a long rollout goes in chunks of steps, each with its own slots
+        chunked = att.forward_windows(text, seq, slot_valid, chunk=chunk)
+        torch.testing.assert_close(chunked, ref, atol=1e-5, rtol=1e-5)
+        chunk_grads = torch.autograd.grad((chunked * weights).sum(), [pushed, *att.parameters()])
+        for g, r in zip(chunk_grads, ref_grads):
+            torch.testing.assert_close(g, r, atol=1e-4, rtol=1e-4)
     grads = torch.autograd.grad((out * weights).sum(), [pushed, *att.parameters()])
     for (name, _), g, r in zip([("pushed", None), *att.named_parameters()], grads, ref_grads):
         torch.testing.assert_close(g, r, atol=1e-4, rtol=1e-4, msg=lambda m: f"{name}: {m}")
