@@ -111,10 +111,10 @@ def edge_sim(model: str, data_dir: str, split: str = "test", episodes_per_room_t
     if sample_temperature not in (None, 1.0) and not sample:
         raise ValueError(f"sample_temperature={sample_temperature!r} needs sample=True (greedy actions ignore it)")
     edge = EdgeModel(model, threads=threads, perception=False)
-    # the model folder's sampling (what the checkpoint's `gmn test` plays) unless given; greedy ignores both
-    sample_temperature = edge.sampling[0] if sample_temperature is None else float(sample_temperature)
-    sample_done_offset = edge.sampling[1] if sample_done_offset is None else float(sample_done_offset)
-    if not sample:
+    if sample:  # the model folder's sampling (what the checkpoint's `gmn test` plays) unless given
+        sample_temperature = edge.sampling[0] if sample_temperature is None else float(sample_temperature)
+        sample_done_offset = edge.sampling[1] if sample_done_offset is None else float(sample_done_offset)
+    else:  # greedy ignores both
         sample_temperature, sample_done_offset = 1.0, 0.0
     vocabulary = edge.sidecar["model_config"]["vocabulary"]
     episodes = fixed_episodes(data_dir, split, episodes_per_room_type, episode_seed, vocabulary)
