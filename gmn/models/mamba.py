@@ -198,6 +198,8 @@ class Mamba(nn.Module):
             x = x * valid.unsqueeze(-1)
         if keep is None and method == "auto" and self._fused_inference_ok(x):
             return self._scan_inference(x, state, valid)
+        if method == "auto" and self._fused_cpu_ok(x):  # eager CPU training: the passes with their backward
+            return self._scan_train(x, state, valid, keep)
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, L, d_inner) each
         # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
         # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
@@ -289,9 +291,43 @@ class Mamba(nn.Module):
             out = out + u_pad[:, j:j + length] * w[:, j] * alive[k_size - 1 - j]
         if self.conv1d.bias is not None:
             out = out + self.conv1d.bias
-        tail = [u_pad[:, length + j - 1:length + j] * (1.0 if alive[k_size - 1 - j] is None else alive[k_size - 1 - j][:, -1:])
-                for j in range(1, k_size)]
-        return out, torch.cat(tail, dim=1)
+        return out, self._conv_tail(u_pad[:, -(k_size - 1):], keep)
+
+    def _conv_tail(self, last: Tensor, keep: Tensor) -> Tensor:
+        """The conv state after a scan with resets: last (B, d_conv - 1, d_inner) = the last d_conv - 1
+        conv inputs ([carried, new] inputs' tail, oldest first), keep (B, L). An input survives while
+        no reset came after it: slot j (d_conv - 1 - j tokens before the end) × keep of the last
+        d_conv - 2 - j tokens. Returns (B, d_conv - 1, d_inner)."""
+        k_size = self.d_conv
+        keep_pad = F.pad(keep, (k_size - 1, 0), value=1.0)[:, -(k_size - 2):] if k_size > 2 else None  # (B, d_conv - 2)
+        tail = []
+        for j in range(k_size - 1):
+            later = k_size - 2 - j  # tokens after slot j
+            alive = None if later == 0 else keep_pad[:, keep_pad.shape[1] - later:].prod(1).view(-1, 1, 1)
+            tail.append(last[:, j:j + 1] if alive is None else last[:, j:j + 1] * alive)
+        return torch.cat(tail, dim=1)
+
+    def _scan_train(self, x: Tensor, state: Optional[MambaState], valid: Optional[Tensor],
+                    keep: Optional[Tensor]) -> tuple[Tensor, MambaState]:
+        """``scan`` in eager CPU training: the conv + SiLU and softplus(Δ) + the recurrence + D skip +
+        SiLU(z) gate as two fused C passes with their own backward (``selective_scan.conv_silu_train``,
+        ``mamba_inner_train``) around the three projections, instead of ~15 elementwise ops and their
+        autograd graph over (B, L, d_inner) tensors (docs/training.md, *Throughput*). The same function
+        to float rounding as the PyTorch path (tested, values and gradients)."""
+        xz = self.in_proj(x)  # (B, L, 2·d_inner): u | z
+        k, d = self.d_conv, self.d_inner
+        u_in, z = xz[..., :d], xz[..., d:]  # strided views; the passes read them in place
+        prev = None if state is None else state.conv
+        wT = self.conv1d.weight[:, 0, :].t()  # (d_conv, d_inner)
+        u = fused_scan.conv_silu_train(u_in, prev, keep, wT, self.conv1d.bias)  # (B, L, d_inner)
+        head = u_in.new_zeros(u_in.shape[0], k - 1, d) if prev is None else prev
+        last = torch.cat([head, u_in[:, max(0, u_in.shape[1] - (k - 1)):]], dim=1)[:, -(k - 1):]  # the last d_conv - 1 inputs
+        new_conv = last if keep is None else self._conv_tail(last, keep.to(x.dtype))
+        dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
+        y, h = fused_scan.mamba_inner_train(u, dt @ self.dt_proj.weight.t(), self.dt_proj.bias, valid, At, B, C,
+                                            self.D, z, None if state is None else state.ssm, keep)
+        return self.out_proj(y), MambaState(new_conv.contiguous(), h)
 
     def _fused_inference_ok(self, x: Tensor) -> bool:
         """The fused inference path: eager CPU float32 with nothing to differentiate."""

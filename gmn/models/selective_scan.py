@@ -128,19 +128,30 @@ void gmn_scan_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     free(h);
 }
 
-/* Depthwise causal conv + SiLU of sequences [b0, b1) (inference). x (B, L, ldx): the conv inputs
-   are its first D channels; prev (B, K-1, D) the K-1 inputs before token 0, oldest first, or NULL
-   (zeros: a sequence start); wT (K, D); bias (D) or NULL. Writes out (B, L, D) =
+/* Index of the last reset at or before token t of a sequence (keep_t = 0: the inputs before t are
+   dropped), or -(K + 1) when none came yet: conv input j (j < 0: the carried ones) reaches token t
+   iff j >= that index. */
+static inline int64_t last_reset(const float *keep_b, int64_t t, int64_t r) {
+    return (keep_b && keep_b[t] == 0.0f) ? t : r;
+}
+
+/* Depthwise causal conv + SiLU of sequences [b0, b1). x (B, L, ldx): the conv inputs are its first
+   D channels; prev (B, K-1, D) the K-1 inputs before token 0, oldest first, or NULL (zeros: a
+   sequence start); keep (B, L) or NULL (0 drops every input before token t from its window: an
+   episode start); wT (K, D); bias (D) or NULL. Writes out (B, L, D) =
    SiLU(sum_k wT[k] x_{t-K+1+k} + bias), the products summed in Mamba._causal_conv's order. */
 void gmn_conv_silu_fwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
-                       const float *prev, const float *wT, const float *bias, float *out) {
+                       const float *prev, const float *keep, const float *wT, const float *bias, float *out) {
     for (int64_t b = b0; b < b1; ++b) {
+        int64_t r = -(K + 1);
         for (int64_t t = 0; t < L; ++t) {
+            r = last_reset(keep ? keep + b * L : NULL, t, r);
             float *o = out + (b * L + t) * D;
             memset(o, 0, sizeof(float) * D);
             for (int64_t k = 0; k < K; ++k) {
                 const int64_t j = t - (K - 1) + k;
                 const float *src;
+                if (j < r) continue;
                 if (j >= 0) src = x + (b * L + j) * ldx;
                 else if (prev) src = prev + (b * (K - 1) + (K - 1) + j) * D;
                 else continue;
@@ -158,51 +169,114 @@ void gmn_conv_silu_fwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, 
     }
 }
 
-/* Mamba's inner forward of sequences [b0, b1) (inference): per token, dt = softplus(dtr + dtb) * valid
-   (torch's threshold 20), the recurrence as gmn_scan_fwd, then y = (sum_n C h + Dsk u) * SiLU(z).
-   u, dtr (B, L, D); dtb, Dsk (D); valid (B, L) or NULL; z (B, L, ldz) (its first D channels);
-   h0 (B, S, D) or NULL. Writes y (B, L, D) and hT (B, S, D). */
+/* Backward of gmn_conv_silu_fwd for sequences [b0, b1) (arguments as there; the pre-activation is
+   recomputed). dout (B, L, D). Writes dx (B, L, D) (the conv inputs' gradient) and dprev (B, K-1, D)
+   (if not NULL); adds into acc = [dwT (K, D), dbias (D)] (one buffer per caller thread). */
+void gmn_conv_silu_bwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
+                       const float *prev, const float *keep, const float *wT, const float *bias,
+                       const float *dout, float *dx, float *dprev, float *acc) {
+    float *c = (float *)malloc(sizeof(float) * D);
+    float *dwT = acc, *dbias = acc + K * D;
+    for (int64_t b = b0; b < b1; ++b) {
+        memset(dx + b * L * D, 0, sizeof(float) * L * D);
+        if (dprev) memset(dprev + b * (K - 1) * D, 0, sizeof(float) * (K - 1) * D);
+        int64_t r = -(K + 1);
+        for (int64_t t = 0; t < L; ++t) {
+            r = last_reset(keep ? keep + b * L : NULL, t, r);
+            memset(c, 0, sizeof(float) * D);
+            for (int64_t k = 0; k < K; ++k) {
+                const int64_t j = t - (K - 1) + k;
+                const float *src;
+                if (j < r) continue;
+                if (j >= 0) src = x + (b * L + j) * ldx;
+                else if (prev) src = prev + (b * (K - 1) + (K - 1) + j) * D;
+                else continue;
+                const float *wk = wT + k * D;
+                #pragma omp simd
+                for (int64_t d = 0; d < D; ++d) c[d] += src[d] * wk[d];
+            }
+            const float *go = dout + (b * L + t) * D;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) {
+                const float a = bias ? c[d] + bias[d] : c[d];
+                const float sg = 1.0f / (1.0f + exp_any(-a));
+                c[d] = go[d] * sg * (1.0f + a * (1.0f - sg)); /* dL/d(pre-activation) */
+                dbias[d] += c[d];
+            }
+            for (int64_t k = 0; k < K; ++k) {
+                const int64_t j = t - (K - 1) + k;
+                const float *src;
+                float *dsrc;
+                if (j < r) continue;
+                if (j >= 0) { src = x + (b * L + j) * ldx; dsrc = dx + (b * L + j) * D; }
+                else if (prev) { src = prev + (b * (K - 1) + (K - 1) + j) * D; dsrc = dprev ? dprev + (b * (K - 1) + (K - 1) + j) * D : NULL; }
+                else continue;
+                const float *wk = wT + k * D;
+                float *dwk = dwT + k * D;
+                #pragma omp simd
+                for (int64_t d = 0; d < D; ++d) dwk[d] += c[d] * src[d];
+                if (dsrc) {
+                    #pragma omp simd
+                    for (int64_t d = 0; d < D; ++d) dsrc[d] += c[d] * wk[d];
+                }
+            }
+        }
+    }
+    free(c);
+}
+
+/* Δ of one token: softplus(dtr + dtb) * v (torch's threshold 20) into dt (D). */
+static inline void softplus_dt(int64_t D, const float *rt, const float *dtb, float v, float *dt) {
+    #pragma omp simd
+    for (int64_t d = 0; d < D; ++d) {
+        const float a = rt[d] + dtb[d];
+        const float m = a > 0.0f ? a : 0.0f;
+        const float sp = a > 20.0f ? a : m + log1p_unit(exp_neg(-fabsf(a)));
+        dt[d] = sp * v;
+    }
+}
+
+/* Mamba's inner forward of sequences [b0, b1): per token, dt = softplus(dtr + dtb) * valid, the
+   recurrence as gmn_scan_fwd (keep (B, L) or NULL resets the state before token t), then
+   y = (sum_n C h + Dsk u) * SiLU(z). u, dtr (B, L, D); dtb, Dsk (D); valid (B, L) or NULL;
+   z (B, L, ldz) (its first D channels); h0 (B, S, D) or NULL. Writes y (B, L, D), hT (B, S, D) and,
+   if not NULL, ys (B, L, D) = sum_n C h (the gate's input, kept for the backward). */
 void gmn_inner_fwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
                    const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
                    const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
-                   const float *h0, float *y, float *hT) {
+                   const float *h0, const float *keep, float *y, float *hT, float *ys_out) {
     float *h = (float *)malloc(sizeof(float) * S * D);
     float *dt = (float *)malloc(sizeof(float) * D);
-    float *ys = (float *)malloc(sizeof(float) * D);
+    float *ysb = (float *)malloc(sizeof(float) * D);
     for (int64_t b = b0; b < b1; ++b) {
         load_state(h, h0, b, S, D);
         for (int64_t t = 0; t < L; ++t) {
             const int64_t bt = b * L + t;
-            const float v = valid ? valid[bt] : 1.0f;
-            const float *ut = u + bt * D, *rt = dtr + bt * D, *zt = z + bt * ldz;
-            #pragma omp simd
-            for (int64_t d = 0; d < D; ++d) {
-                const float a = rt[d] + dtb[d];
-                const float m = a > 0.0f ? a : 0.0f;
-                const float sp = a > 20.0f ? a : m + log1p_unit(exp_neg(-fabsf(a)));
-                dt[d] = sp * v;
-            }
-            advance(S, D, 1.0f, ut, dt, At, Bm + bt * S, Cm + bt * S, h, h, ys);
+            const float *ut = u + bt * D, *zt = z + bt * ldz;
+            float *ys = ys_out ? ys_out + bt * D : ysb;
+            softplus_dt(D, dtr + bt * D, dtb, valid ? valid[bt] : 1.0f, dt);
+            advance(S, D, keep ? keep[bt] : 1.0f, ut, dt, At, Bm + bt * S, Cm + bt * S, h, h, ys);
             float *yo = y + bt * D;
             #pragma omp simd
             for (int64_t d = 0; d < D; ++d) yo[d] = (ys[d] + ut[d] * Dsk[d]) * (zt[d] / (1.0f + exp_any(-zt[d])));
         }
         memcpy(hT + b * S * D, h, sizeof(float) * S * D);
     }
-    free(ys);
+    free(ysb);
     free(dt);
     free(h);
 }
 
-/* The states of one sequence for the backward: hs[0] = h0 (or zeros), hs[t+1] = h_t, and the decay
-   of each step as[t] = keep_t * exp(dt_t A) (the same products as `advance`, without y). */
-static void recompute(int64_t L, int64_t S, int64_t D, const float *u, const float *dt, const float *At,
-                      const float *Bm, const float *h0, const float *keep, int64_t b, float *hs, float *as) {
-    load_state(hs, h0, b, S, D);
+/* The states of one sequence for the backward (its own rows: u_b, dt_b (L, D), B_b (L, S), h0_b (S, D)
+   or NULL, keep_b (L) or NULL): hs[0] = h0 (or zeros), hs[t+1] = h_t, and the decay of each step
+   as[t] = keep_t * exp(dt_t A) (the same products as `advance`, without y). */
+static void recompute(int64_t L, int64_t S, int64_t D, const float *u_b, const float *dt_b, const float *At,
+                      const float *B_b, const float *h0_b, const float *keep_b, float *hs, float *as) {
+    if (h0_b) memcpy(hs, h0_b, sizeof(float) * S * D);
+    else memset(hs, 0, sizeof(float) * S * D);
     for (int64_t t = 0; t < L; ++t) {
-        const int64_t bt = b * L + t;
-        const float k = keep ? keep[bt] : 1.0f;
-        const float *ut = u + bt * D, *dtt = dt + bt * D, *Bt = Bm + bt * S;
+        const float k = keep_b ? keep_b[t] : 1.0f;
+        const float *ut = u_b + t * D, *dtt = dt_b + t * D, *Bt = B_b + t * S;
         for (int64_t n = 0; n < S; ++n) {
             const float bn = Bt[n];
             const float *hpn = hs + (t * S + n) * D, *an = At + n * D;
@@ -217,6 +291,33 @@ static void recompute(int64_t L, int64_t S, int64_t D, const float *u, const flo
     }
 }
 
+/* One token of the reverse recurrence: g = dh + dy C_n is dL/dh_t; adds dL/du and dL/ddt of the
+   token into dut, ddtt and dL/dA into dAt, writes dB, dC of the token, and leaves dL/dh_{t-1} in dh. */
+static inline void retreat(int64_t S, int64_t D, const float *ut, const float *dtt, const float *At,
+                           const float *Bt, const float *Ct, const float *hp, const float *hn, const float *at,
+                           const float *dyt, float *dh, float *dut, float *ddtt, float *dAt, float *dBt, float *dCt) {
+    for (int64_t n = 0; n < S; ++n) {
+        const float bn = Bt[n], cn = Ct[n];
+        const float *hpn = hp + n * D, *hnn = hn + n * D, *an = At + n * D, *atn = at + n * D;
+        float *dhn = dh + n * D, *dan = dAt + n * D;
+        float sc = 0.0f, sb = 0.0f;
+        #pragma omp simd reduction(+:sc, sb)
+        for (int64_t d = 0; d < D; ++d) {
+            const float g = dhn[d] + dyt[d] * cn;       /* dL/dh_t */
+            const float a = atn[d];                      /* dh_t/dh_{t-1} */
+            const float ga = g * a * hpn[d];             /* through exp(Δ A) */
+            sc += dyt[d] * hnn[d];
+            sb += g * dtt[d] * ut[d];
+            dut[d] += g * dtt[d] * bn;
+            ddtt[d] += g * ut[d] * bn + ga * an[d];
+            dan[d] += ga * dtt[d];
+            dhn[d] = g * a;
+        }
+        dCt[n] = sc;
+        dBt[n] = sb;
+    }
+}
+
 /* Backward of sequences [b0, b1): recomputes the states and decays of one sequence, then runs the
    recurrence in reverse. dy (B, L, D); dhT (B, S, D) or NULL. Writes du, ddt (B, L, D), dB, dC (B, L, S),
    dh0 (B, S, D) (if not NULL) and adds into dAt (S, D) (one buffer per caller thread). */
@@ -228,40 +329,81 @@ void gmn_scan_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
     float *as = (float *)malloc(sizeof(float) * L * S * D);
     float *dh = (float *)malloc(sizeof(float) * S * D);
     for (int64_t b = b0; b < b1; ++b) {
-        recompute(L, S, D, u, dt, At, Bm, h0, keep, b, hs, as);
+        recompute(L, S, D, u + b * L * D, dt + b * L * D, At, Bm + b * L * S, h0 ? h0 + b * S * D : NULL,
+                  keep ? keep + b * L : NULL, hs, as);
         if (dhT) memcpy(dh, dhT + b * S * D, sizeof(float) * S * D);
         else memset(dh, 0, sizeof(float) * S * D);
         for (int64_t t = L - 1; t >= 0; --t) {
             const int64_t bt = b * L + t;
-            const float *ut = u + bt * D, *dtt = dt + bt * D, *dyt = dy + bt * D;
-            float *dut = du + bt * D, *ddtt = ddt + bt * D;
-            memset(dut, 0, sizeof(float) * D);
-            memset(ddtt, 0, sizeof(float) * D);
-            for (int64_t n = 0; n < S; ++n) {
-                const float bn = Bm[bt * S + n], cn = Cm[bt * S + n];
-                const float *hp = hs + (t * S + n) * D, *hn = hs + ((t + 1) * S + n) * D, *an = At + n * D;
-                const float *at = as + (t * S + n) * D;
-                float *dhn = dh + n * D, *dan = dAt + n * D;
-                float sc = 0.0f, sb = 0.0f;
-                #pragma omp simd reduction(+:sc, sb)
-                for (int64_t d = 0; d < D; ++d) {
-                    const float g = dhn[d] + dyt[d] * cn;       /* dL/dh_t */
-                    const float a = at[d];                       /* dh_t/dh_{t-1} */
-                    const float ga = g * a * hp[d];              /* through exp(Δ A) */
-                    sc += dyt[d] * hn[d];
-                    sb += g * dtt[d] * ut[d];
-                    dut[d] += g * dtt[d] * bn;
-                    ddtt[d] += g * ut[d] * bn + ga * an[d];
-                    dan[d] += ga * dtt[d];
-                    dhn[d] = g * a;
-                }
-                dC[bt * S + n] = sc;
-                dB[bt * S + n] = sb;
-            }
+            memset(du + bt * D, 0, sizeof(float) * D);
+            memset(ddt + bt * D, 0, sizeof(float) * D);
+            retreat(S, D, u + bt * D, dt + bt * D, At, Bm + bt * S, Cm + bt * S, hs + t * S * D,
+                    hs + (t + 1) * S * D, as + t * S * D, dy + bt * D, dh, du + bt * D, ddt + bt * D, dAt,
+                    dB + bt * S, dC + bt * S);
         }
         if (dh0) memcpy(dh0 + b * S * D, dh, sizeof(float) * S * D);
     }
     free(dh);
+    free(as);
+    free(hs);
+}
+
+/* Backward of gmn_inner_fwd for sequences [b0, b1) (arguments as there; ys its saved gate input).
+   dy (B, L, D) = dL/dy; dhT (B, S, D) or NULL. Recomputes one sequence's Δ, states and decays, then
+   per token in reverse: the gate's gradients, the recurrence's (as gmn_scan_bwd) and softplus'.
+   Writes du, ddtr, dz (B, L, D), dB, dC (B, L, S), dh0 (B, S, D) (if not NULL) and adds into
+   acc = [dAt (S, D), dDsk (D), ddtb (D)] (one buffer per caller thread). */
+void gmn_inner_bwd(int64_t b0, int64_t b1, int64_t L, int64_t S, int64_t D,
+                   const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
+                   const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
+                   const float *h0, const float *keep, const float *ys, const float *dy, const float *dhT,
+                   float *du, float *ddtr, float *dz, float *dB, float *dC, float *dh0, float *acc) {
+    float *hs = (float *)malloc(sizeof(float) * (L + 1) * S * D);
+    float *as = (float *)malloc(sizeof(float) * L * S * D);
+    float *dts = (float *)malloc(sizeof(float) * L * D);
+    float *dh = (float *)malloc(sizeof(float) * S * D);
+    float *g = (float *)malloc(sizeof(float) * D);
+    float *ddt = (float *)malloc(sizeof(float) * D);
+    float *dAt = acc, *dDsk = acc + S * D, *ddtb = acc + S * D + D;
+    for (int64_t b = b0; b < b1; ++b) {
+        for (int64_t t = 0; t < L; ++t)
+            softplus_dt(D, dtr + (b * L + t) * D, dtb, valid ? valid[b * L + t] : 1.0f, dts + t * D);
+        recompute(L, S, D, u + b * L * D, dts, At, Bm + b * L * S, h0 ? h0 + b * S * D : NULL,
+                  keep ? keep + b * L : NULL, hs, as);
+        if (dhT) memcpy(dh, dhT + b * S * D, sizeof(float) * S * D);
+        else memset(dh, 0, sizeof(float) * S * D);
+        for (int64_t t = L - 1; t >= 0; --t) {
+            const int64_t bt = b * L + t;
+            const float *ut = u + bt * D, *zt = z + bt * ldz, *yst = ys + bt * D, *dyt = dy + bt * D;
+            float *dut = du + bt * D, *dzt = dz + bt * D;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) {  /* y = (ys + Dsk u) SiLU(z) */
+                const float sz = 1.0f / (1.0f + exp_any(-zt[d]));
+                g[d] = dyt[d] * zt[d] * sz;  /* dL/dys */
+                dzt[d] = dyt[d] * (yst[d] + ut[d] * Dsk[d]) * sz * (1.0f + zt[d] * (1.0f - sz));
+                dDsk[d] += g[d] * ut[d];
+                dut[d] = g[d] * Dsk[d];
+                ddt[d] = 0.0f;
+            }
+            retreat(S, D, ut, dts + t * D, At, Bm + bt * S, Cm + bt * S, hs + t * S * D, hs + (t + 1) * S * D,
+                    as + t * S * D, g, dh, dut, ddt, dAt, dB + bt * S, dC + bt * S);
+            const float v = valid ? valid[bt] : 1.0f;
+            const float *rt = dtr + bt * D;
+            float *dr = ddtr + bt * D;
+            #pragma omp simd
+            for (int64_t d = 0; d < D; ++d) {  /* dt = softplus(a) v: d softplus / da = sigmoid(a), 1 above 20 */
+                const float a = rt[d] + dtb[d];
+                const float sg = a > 20.0f ? 1.0f : 1.0f / (1.0f + exp_any(-a));
+                dr[d] = ddt[d] * v * sg;
+                ddtb[d] += dr[d];
+            }
+        }
+        if (dh0) memcpy(dh0 + b * S * D, dh, sizeof(float) * S * D);
+    }
+    free(ddt);
+    free(g);
+    free(dh);
+    free(dts);
     free(as);
     free(hs);
 }
@@ -292,15 +434,33 @@ void gmn_scan_bwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
 }
 
 void gmn_conv_silu_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
-                           const float *prev, const float *wT, const float *bias, float *out) {
-    GMN_TEAM(nt, B, gmn_conv_silu_fwd(b0, b1, L, D, K, x, ldx, prev, wT, bias, out))
+                           const float *prev, const float *keep, const float *wT, const float *bias, float *out) {
+    GMN_TEAM(nt, B, gmn_conv_silu_fwd(b0, b1, L, D, K, x, ldx, prev, keep, wT, bias, out))
+}
+
+/* acc: nt accumulators of (K + 1) * D, thread i adds into the i-th. */
+void gmn_conv_silu_bwd_omp(int64_t nt, int64_t B, int64_t L, int64_t D, int64_t K, const float *x, int64_t ldx,
+                           const float *prev, const float *keep, const float *wT, const float *bias,
+                           const float *dout, float *dx, float *dprev, float *acc) {
+    GMN_TEAM(nt, B, gmn_conv_silu_bwd(b0, b1, L, D, K, x, ldx, prev, keep, wT, bias, dout, dx, dprev,
+                                      acc + i_ * (K + 1) * D))
 }
 
 void gmn_inner_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
                        const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
                        const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
-                       const float *h0, float *y, float *hT) {
-    GMN_TEAM(nt, B, gmn_inner_fwd(b0, b1, L, S, D, u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, ldz, h0, y, hT))
+                       const float *h0, const float *keep, float *y, float *hT, float *ys) {
+    GMN_TEAM(nt, B, gmn_inner_fwd(b0, b1, L, S, D, u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, ldz, h0, keep, y, hT, ys))
+}
+
+/* acc: nt accumulators of S * D + 2 * D, thread i adds into the i-th. */
+void gmn_inner_bwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
+                       const float *u, const float *dtr, const float *dtb, const float *valid, const float *At,
+                       const float *Bm, const float *Cm, const float *Dsk, const float *z, int64_t ldz,
+                       const float *h0, const float *keep, const float *ys, const float *dy, const float *dhT,
+                       float *du, float *ddtr, float *dz, float *dB, float *dC, float *dh0, float *acc) {
+    GMN_TEAM(nt, B, gmn_inner_bwd(b0, b1, L, S, D, u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, ldz, h0, keep, ys, dy,
+                                  dhT, du, ddtr, dz, dB, dC, dh0, acc + i_ * (S * D + 2 * D)))
 }
 #endif
 """
@@ -310,6 +470,7 @@ void gmn_inner_fwd_omp(int64_t nt, int64_t B, int64_t L, int64_t S, int64_t D,
 # (docs/training.md, *Throughput*). It changes no rounding or denormal mode, unlike -ffast-math.
 _FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fopenmp-simd", "-fno-math-errno",
           "-fno-trapping-math", "-shared", "-fPIC"]
+_KERNELS = ("gmn_scan_fwd", "gmn_scan_bwd", "gmn_conv_silu_fwd", "gmn_conv_silu_bwd", "gmn_inner_fwd", "gmn_inner_bwd")
 _lib: Optional[ctypes.CDLL] = None
 _omp = False  # the library runs its kernels on torch's OpenMP team (``_build``)
 _lib_error: Optional[str] = None
@@ -376,11 +537,12 @@ def _compile_and_load(flags: list[str]) -> ctypes.CDLL:
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     lib.gmn_scan_fwd.argtypes = [i64] * 5 + [ptr] * 9
     lib.gmn_scan_bwd.argtypes = [i64] * 5 + [ptr] * 15
-    lib.gmn_conv_silu_fwd.argtypes = [i64] * 5 + [ptr, i64, ptr, ptr, ptr, ptr]
-    lib.gmn_inner_fwd.argtypes = [i64] * 5 + [ptr] * 9 + [i64] + [ptr] * 3
-    lib.gmn_scan_fwd.restype = lib.gmn_scan_bwd.restype = None
-    lib.gmn_conv_silu_fwd.restype = lib.gmn_inner_fwd.restype = None
-    for name in ("gmn_scan_fwd", "gmn_scan_bwd", "gmn_conv_silu_fwd", "gmn_inner_fwd"):
+    lib.gmn_conv_silu_fwd.argtypes = [i64] * 5 + [ptr, i64, ptr, ptr, ptr, ptr, ptr]
+    lib.gmn_conv_silu_bwd.argtypes = [i64] * 5 + [ptr, i64] + [ptr] * 8
+    lib.gmn_inner_fwd.argtypes = [i64] * 5 + [ptr] * 9 + [i64] + [ptr] * 5
+    lib.gmn_inner_bwd.argtypes = [i64] * 5 + [ptr] * 9 + [i64] + [ptr] * 12
+    for name in _KERNELS:
+        getattr(lib, name).restype = None
         if hasattr(lib, name + "_omp"):  # the same arguments after (threads, batch) instead of (b0, b1)
             fn = getattr(lib, name + "_omp")
             fn.argtypes, fn.restype = getattr(lib, name).argtypes, None
@@ -510,7 +672,7 @@ def conv_silu(xz: Tensor, d_inner: int, prev: Optional[Tensor], wT: Tensor, bias
     prev = None if prev is None else prev.contiguous()
     bias = None if bias is None else bias.contiguous()
     out = xz.new_empty(batch, length, d_inner)
-    args = (length, d_inner, k, _ptr(xz), width, _ptr(prev), _ptr(wT), _ptr(bias), _ptr(out))
+    args = (length, d_inner, k, _ptr(xz), width, _ptr(prev), None, _ptr(wT), _ptr(bias), _ptr(out))
     _run("gmn_conv_silu_fwd", batch, args)
     return out
 
@@ -534,6 +696,122 @@ def mamba_inner(u: Tensor, dtr: Tensor, dt_bias: Tensor, valid: Optional[Tensor]
     hT = u.new_empty(batch, s, d)
     z = xz.data_ptr() + d * xz.element_size()  # the z half of each token's row
     args = (length, s, d, _ptr(u), _ptr(dtr), _ptr(dt_bias), _ptr(valid), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(D),
-            z, 2 * d, _ptr(h0), _ptr(y), _ptr(hT))
+            z, 2 * d, _ptr(h0), None, _ptr(y), _ptr(hT), None)
     _run("gmn_inner_fwd", batch, args)
     return y, hT
+
+
+# -- training: the same two passes with their backward ----------------------------------------------
+
+def _rows(x: Tensor) -> tuple[Tensor, int]:
+    """x (B, L, D) whose channels are contiguous (a view of the first or second half of the
+    in-projection's (B, L, 2·D) output is fine) -> (x or a contiguous copy, row stride)."""
+    if x.stride(2) != 1 or x.stride(0) != x.shape[1] * x.stride(1):
+        x = x.contiguous()
+    return x, x.stride(1)
+
+
+def _accumulators(batch: int, width: int, like: Tensor) -> tuple[Tensor, int]:
+    """Zeroed per-thread accumulators (threads, width) for a backward over ``batch`` sequences."""
+    n = max(1, min(torch.get_num_threads(), batch))
+    return like.new_zeros(n, width), n
+
+
+class _ConvSilu(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x, prev, keep, wT, bias):
+        batch, length, d = x.shape
+        k = wT.shape[0]
+        x, ldx = _rows(x)
+        out = x.new_empty(batch, length, d)
+        _run("gmn_conv_silu_fwd", batch, (length, d, k, _ptr(x), ldx, _ptr(prev), _ptr(keep), _ptr(wT), _ptr(bias),
+                                          _ptr(out)))
+        ctx.save_for_backward(x, prev, keep, wT, bias)
+        return out
+
+    @staticmethod
+    def backward(ctx, dout):
+        x, prev, keep, wT, bias = ctx.saved_tensors
+        batch, length, d = x.shape
+        k = wT.shape[0]
+        _, ldx = _rows(x)
+        dout = dout.contiguous()
+        dx = x.new_empty(batch, length, d)
+        dprev = torch.empty_like(prev) if prev is not None and ctx.needs_input_grad[1] else None
+        acc, _ = _accumulators(batch, (k + 1) * d, x)
+        args = (length, d, k, _ptr(x), ldx, _ptr(prev), _ptr(keep), _ptr(wT), _ptr(bias), _ptr(dout), _ptr(dx),
+                _ptr(dprev), _BWD_DA)
+        _run("gmn_conv_silu_bwd", batch, args, lambda i: acc[i].data_ptr())
+        acc = acc.sum(0)
+        dbias = acc[k * d:] if bias is not None else None
+        return dx, dprev, None, acc[:k * d].view(k, d), dbias
+
+
+class _Inner(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, h0, keep):
+        batch, length, d = u.shape
+        s = At.shape[0]
+        z, ldz = _rows(z)
+        y, ys = u.new_empty(batch, length, d), u.new_empty(batch, length, d)
+        hT = u.new_empty(batch, s, d)
+        _run("gmn_inner_fwd", batch, (length, s, d, _ptr(u), _ptr(dtr), _ptr(dtb), _ptr(valid), _ptr(At), _ptr(Bm),
+                                      _ptr(Cm), _ptr(Dsk), _ptr(z), ldz, _ptr(h0), _ptr(keep), _ptr(y), _ptr(hT),
+                                      _ptr(ys)))
+        ctx.save_for_backward(u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, h0, keep, ys)
+        return y, hT
+
+    @staticmethod
+    def backward(ctx, dy, dhT):
+        u, dtr, dtb, valid, At, Bm, Cm, Dsk, z, h0, keep, ys = ctx.saved_tensors
+        batch, length, d = u.shape
+        s = At.shape[0]
+        _, ldz = _rows(z)
+        dy = torch.zeros_like(u) if dy is None else dy.contiguous()
+        dhT = None if dhT is None else dhT.contiguous()
+        du, ddtr, dz = torch.empty_like(u), torch.empty_like(u), torch.empty_like(u)
+        dB, dC = torch.empty_like(Bm), torch.empty_like(Cm)
+        dh0 = torch.empty_like(h0) if h0 is not None else None
+        acc, _ = _accumulators(batch, s * d + 2 * d, u)
+        args = (length, s, d, _ptr(u), _ptr(dtr), _ptr(dtb), _ptr(valid), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(Dsk),
+                _ptr(z), ldz, _ptr(h0), _ptr(keep), _ptr(ys), _ptr(dy), _ptr(dhT), _ptr(du), _ptr(ddtr), _ptr(dz),
+                _ptr(dB), _ptr(dC), _ptr(dh0), _BWD_DA)
+        _run("gmn_inner_bwd", batch, args, lambda i: acc[i].data_ptr())
+        acc = acc.sum(0)
+        dAt, dD, ddtb = acc[:s * d].view(s, d), acc[s * d:s * d + d], acc[s * d + d:]
+        return du, ddtr, ddtb, None, dAt, dB, dC, dD, dz, dh0, None
+
+
+def _train_ok(tensors) -> None:
+    if any(x.dtype != torch.float32 or x.device.type != "cpu" for x in tensors):
+        raise ValueError("fused Mamba training passes: expected float32 CPU tensors")
+
+
+def conv_silu_train(x: Tensor, prev: Optional[Tensor], keep: Optional[Tensor], wT: Tensor,
+                    bias: Optional[Tensor]) -> Tensor:
+    """``conv_silu`` with a backward and resets: SiLU(depthwise causal conv) of x (B, L, d_inner)
+    (e.g. the u half of the in-projection, a strided view) from prev (B, d_conv - 1, d_inner) or None
+    (zero padding), where keep (B, L) = 0 drops every input before token t (None: no resets).
+    Differentiable in x, prev, wT (d_conv, d_inner) and bias (d_inner). Call only when ``available()``."""
+    _train_ok([x, wT] + [t for t in (prev, keep, bias) if t is not None])
+    prev = None if prev is None else prev.contiguous()
+    keep = None if keep is None else keep.detach().to(torch.float32).contiguous()
+    bias = None if bias is None else bias.contiguous()
+    return _ConvSilu.apply(x, prev, keep, wT.contiguous(), bias)
+
+
+def mamba_inner_train(u: Tensor, dtr: Tensor, dt_bias: Tensor, valid: Optional[Tensor], At: Tensor, Bm: Tensor,
+                      Cm: Tensor, D: Tensor, z: Tensor, h0: Optional[Tensor],
+                      keep: Optional[Tensor]) -> tuple[Tensor, Tensor]:
+    """``mamba_inner`` with a backward and resets: Δ = softplus(dtr + dt_bias)·valid, the recurrence
+    from h0 with the state × keep (B, L) before token t, then (y + D u)·SiLU(z), z (B, L, d_inner)
+    (e.g. the second half of the in-projection, a strided view). Returns (y (B, L, d_inner), final
+    state (B, d_state, d_inner)); differentiable in every tensor but valid and keep. The backward
+    recomputes Δ and the states of one sequence at a time, as ``selective_scan``'s. Call only when
+    ``available()``."""
+    _train_ok([u, dtr, dt_bias, At, Bm, Cm, D, z] + [t for t in (valid, h0, keep) if t is not None])
+    u, dtr, dt_bias, At, Bm, Cm, D = (t.contiguous() for t in (u, dtr, dt_bias, At, Bm, Cm, D))
+    valid = None if valid is None else valid.detach().to(torch.float32).contiguous()
+    keep = None if keep is None else keep.detach().to(torch.float32).contiguous()
+    h0 = None if h0 is None else h0.contiguous()
+    return _Inner.apply(u, dtr, dt_bias, valid, At, Bm, Cm, D, z, h0, keep)

@@ -137,7 +137,9 @@ def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
                             capture_output=True, text=True, check=True).stderr
     lines = fused._SOURCE.splitlines()
     simd_loops = [i + 2 for i, line in enumerate(lines) if "#pragma omp simd" in line]  # 1-based line after it
-    assert len(simd_loops) == 8  # scan fwd, the backward's recompute, scan bwd, conv + SiLU (3), inner (2)
+    # scan fwd, the recompute, the reverse token, conv + SiLU fwd (3) and bwd (3), softplus Δ, inner fwd,
+    # inner bwd (2)
+    assert len(simd_loops) == 14
     vectorised = {int(m) for m in re.findall(r"scan\.c:(\d+):\d+: optimized: loop vectorized", report)}
     for n in simd_loops:  # gcc names the loop's line or its body's first line
         assert vectorised & {n, n + 1}, (n, report)
@@ -229,9 +231,75 @@ def test_the_openmp_team_and_python_threads_agree_bitwise():
                 xz = torch.randn(5, 9, 66, generator=torch.Generator().manual_seed(1))
                 c = fused.conv_silu(xz, 33, None, torch.randn(4, 33, generator=torch.Generator().manual_seed(2)), None)
                 yi, hi = fused.mamba_inner(u, dt, torch.zeros(33), None, At, Bm, Cm, torch.ones(33), xz, None)
-            results.append([y, h, *grads, c, yi, hi])
-        for a, b in zip(*results):
-            assert torch.equal(a, b)
+            xt = xz[..., :33].clone().requires_grad_()
+            zt = xz[..., 33:].clone().requires_grad_()
+            wT = torch.randn(4, 33, generator=torch.Generator().manual_seed(4)).requires_grad_()
+            keep = (torch.rand(5, 9, generator=torch.Generator().manual_seed(3)) > 0.3).float()
+            ut = fused.conv_silu_train(xt, None, keep, wT, None)
+            yt, ht = fused.mamba_inner_train(ut, dt, torch.zeros(33, requires_grad=True), None, At, Bm, Cm,
+                                             torch.ones(33, requires_grad=True), zt, None, keep)
+            train_grads = torch.autograd.grad((yt * yt).sum() + ht.sum(), [xt, zt, wT, dt, At, Bm, Cm])
+            results.append([y, h, *grads, c, yi, hi, yt, ht, *train_grads])
+        for i, (a, b) in enumerate(zip(*results)):
+            assert torch.equal(a, b), i
     finally:
         fused._omp = True
         torch.set_num_threads(old)
+
+
+def _mamba_grads(m, x, state, valid, keep, method):
+    """Values and every gradient (parameters, input, initial state) of a weighted sum of Mamba.scan's
+    outputs and final state."""
+    x = x.clone().requires_grad_()
+    st = None if state is None else MambaState(*(t.clone().requires_grad_() for t in state))
+    m.zero_grad()
+    y, fin = m.scan(x, st, valid, keep=keep, method=method)
+    g = torch.Generator().manual_seed(1)
+    loss = sum((t * torch.randn(t.shape, generator=g)).sum() for t in (y, fin.conv, fin.ssm))
+    loss.backward()
+    out = {"y": y.detach(), "conv": fin.conv.detach(), "ssm": fin.ssm.detach(), "dx": x.grad}
+    out.update({n: p.grad.clone() for n, p in m.named_parameters()})
+    if st is not None:
+        out.update(dconv0=st.conv.grad, dssm0=st.ssm.grad)
+    return out
+
+
+@pytest.mark.parametrize("batch,length", [(3, 1), (4, 2), (5, 7), (2, 35)])
+@pytest.mark.parametrize("with_state,with_valid,with_keep", [(False, False, False), (True, False, True),
+                                                             (False, True, False), (True, True, True),
+                                                             (False, False, True)])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fused_training_scan_equals_the_pytorch_path(batch, length, with_state, with_valid, with_keep, threads):
+    """Mamba.scan with autograd on the CPU (conv + SiLU and softplus + scan + D + gate as fused passes
+    with their own backward) == the PyTorch reference loop: outputs, final state and every gradient
+    to float rounding, with resets, skipped tokens and a carried state; Δ biases reach both sides of
+    softplus' threshold (20)."""
+    torch.manual_seed(batch * 100 + length * 10 + 4 * with_state + 2 * with_valid + with_keep)
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        m = Mamba(16, d_state=8)
+        with torch.no_grad():
+            m.D.normal_()
+            m.conv1d.bias.normal_()
+            m.dt_proj.bias[:8] = 25.0
+            m.dt_proj.bias[8:16] = -30.0
+        x = torch.randn(batch, length, 16) * 2
+        state = (torch.randn(batch, m.d_conv - 1, m.d_inner), torch.randn(batch, m.d_state, m.d_inner)) if with_state else None
+        valid = (torch.rand(batch, length) > 0.3).float() if with_valid else None
+        keep = (torch.rand(batch, length) > 0.4).float() if with_keep else None
+        fast = _mamba_grads(m, x, state, valid, keep, "auto")
+        ref = _mamba_grads(m, x, state, valid, keep, "sequential")
+        assert fast.keys() == ref.keys()
+        for name in ref:
+            scale = ref[name].abs().max().clamp_min(1e-6)
+            assert (fast[name] - ref[name]).abs().max() <= 2e-6 * scale, name
+        assert torch.equal(fast["conv"], ref["conv"])  # the carried conv inputs are copies, bit for bit
+    finally:
+        torch.set_num_threads(old)
+
+
+def test_the_training_passes_refuse_other_dtypes():
+    x = torch.randn(2, 3, 4, dtype=torch.float64)
+    with pytest.raises(ValueError, match="float32 CPU"):
+        fused.conv_silu_train(x, None, None, torch.randn(4, 4, dtype=torch.float64), None)
