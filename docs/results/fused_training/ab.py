@@ -1,0 +1,84 @@
+"""In-process A/B of the training step before and after Mamba's fused training passes (2026-12-25):
+one process, the two variants alternating iteration by iteration on their own runners (so load
+drifts hit both).
+
+    python docs/results/fused_training/ab.py [--threads 2] [--iters 8] [--rows quickstart paper:mamba:stream:4x8 ...]
+
+*before* = ``Mamba.scan``'s previous training path: the conv, SiLU, softplus, D skip and gate as
+PyTorch ops around the fused selective scan (``method="fused"``, what ``"auto"`` chose before);
+*after* = this checkout's ``Mamba._scan_train`` (``selective_scan.conv_silu_train`` and
+``mamba_inner_train``, fused passes with their own backward). Rows: the quickstart's DAgger step
+(16 envs × 16 steps, one replay) and paper-size A2C steps at E envs × L steps
+(``scripts/bench_train.py``'s runner); ``paper:transformer:window:...`` has no Mamba block, so its
+two columns measure the noise. Prints a Markdown table with the load average (docs/training.md,
+*Throughput*).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import torch
+import yaml
+
+ROOT = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from bench_train import _Runner  # noqa: E402
+
+from gmn.models import selective_scan  # noqa: E402
+from gmn.models.config import ModelConfig  # noqa: E402
+from gmn.models.mamba import Mamba  # noqa: E402
+
+
+def _scan_before(self, x, state, valid, keep):
+    """The training path before the fused passes (the PyTorch ops around the fused recurrence)."""
+    return Mamba.scan(self, x, state, valid, keep=keep, method="fused")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--iters", type=int, default=8, help="recorded iterations per variant (after one warm-up)")
+    ap.add_argument("--rows", nargs="+", default=["quickstart", "paper:mamba:stream:4x8", "paper:mamba:window:4x8",
+                                                  "paper:transformer:window:4x8"])
+    ap.add_argument("--data_dir", default="data/quickstart")
+    args = ap.parse_args()
+    if not selective_scan.available():
+        raise SystemExit("the fused scan could not be built (a C compiler is needed)")
+    torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()
+    variants = {"before": _scan_before, "after": Mamba._scan_train}
+    rows = []
+    for name in args.rows:
+        if name == "quickstart":
+            qs = yaml.safe_load(open(ROOT / "configs/quickstart.yaml"))["model"]
+            config, envs, steps, replay = ModelConfig(**qs["config"]), 16, 16, qs["algo"]["dagger_replay"]
+            label = f"quickstart DAgger step (16 envs × 16 steps, {replay} replay)"
+        else:
+            _, model, mode, shape = name.split(":")
+            envs, steps = map(int, shape.split("x"))
+            config, replay = ModelConfig(sequence_model=model, memory_mode=mode), None
+            label = f"paper {model} {mode} A2C step ({envs} envs × {steps} steps)"
+        runners = {k: _Runner(config, args.data_dir, envs, steps, old=False, dagger_replay=replay) for k in variants}
+        iters = args.iters if envs * steps <= 256 else max(2, args.iters // 4)
+        for i in range(iters + 1):
+            for k, runner in runners.items():
+                Mamba._scan_train = variants[k]
+                runner.iteration(record=i >= 1)
+        Mamba._scan_train = variants["after"]
+        rows.append((label, {k: r.row(k) for k, r in runners.items()}, iters))
+    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
+          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
+    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
+    print("|---|---|---|---|---|---|")
+    for label, r, iters in rows:
+        b, a = r["before"], r["after"]
+        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
