@@ -14,8 +14,8 @@ rollout as the literal step loop (``forward_sequence_steps``), reads every obser
 HDF5 (``env.obs_source='hdf5'``) and runs Mamba's recurrence as PyTorch ops (``GMN_FUSED_SCAN=0``);
 ``new`` runs the encoder over all L·B steps at once and the stream memory as one scan per layer
 (``forward_sequence``), reads the in-memory observation table, uses the fused CPU selective
-scan (``gmn.models.selective_scan``, on torch's OpenMP team; in the no-grad rollout also Mamba's
-fused inference passes) and steps a fused Adam, as ``gmn fit`` does (``old``: the per-tensor Adam
+scan (``gmn.models.selective_scan``, on torch's OpenMP team; in the no-grad rollout Mamba's fused
+inference passes, in the update its fused training passes with their backward) and steps a fused Adam, as ``gmn fit`` does (``old``: the per-tensor Adam
 loop). To compare two versions of the code, run this script from a git worktree of each with
 ``PYTHONPATH=<that worktree>`` (the editable install points at one checkout), alternating.
 """

@@ -18,9 +18,10 @@ Unlike mamba-ssm:
 - ``scan(..., keep=)`` (B, L) resets the carried state before token t where keep = 0 (conv inputs
   and SSM state alike), so one scan replays a rollout whose episodes end mid-sequence — exactly
   the loop of ``state × keep_t`` then ``step``.
-- On CPU, outside tracing, the recurrence itself runs in ``gmn.models.selective_scan`` (a fused C
-  loop, forward and backward, much faster than the eager loop: docs/training.md, *Throughput*)
-  when it could be built.
+- On CPU, outside tracing, the recurrence and the elementwise work around it (conv + SiLU;
+  softplus(Δ), D skip and SiLU(z) gate) run in ``gmn.models.selective_scan``'s fused C passes,
+  forward and backward, much faster than the eager ops (docs/training.md, *Throughput*), when
+  they could be built.
 - ``valid`` (B, L) marks real tokens; a token with ``valid = 0`` is zeroed at the input and its
   step size Δ is set to 0, so the SSM state passes it unchanged (exp(0·A) = 1, Δ·B·u = 0) and its
   output is 0. Leading invalid tokens (unfilled FIFO slots) are therefore exactly equivalent to the
@@ -183,14 +184,18 @@ class Mamba(nn.Module):
         ``valid`` (B, L) float/bool: tokens with 0 are skipped (see module docstring).
         ``keep`` (B, L) float/bool: 0 resets the carried state (conv and SSM) before token t.
         ``method``: ``"sequential"`` (the PyTorch reference loop), ``"fast"`` (``linear_scan``),
-        ``"fused"`` (``selective_scan``, CPU float32) or ``"auto"``: fused on CPU outside tracing
-        when the kernel is available; while tracing (the ONNX export) fast when (B, L, d_inner,
+        ``"fused"`` (``selective_scan``, CPU float32, the other ops in PyTorch) or ``"auto"``: on CPU
+        outside tracing, when the kernels are available, the fused passes (``_scan_inference`` without
+        autograd and resets, else ``_scan_train``); while tracing (the ONNX export) fast when (B, L, d_inner,
         d_state) has at most ``FAST_SCAN_MAX_ELEMENTS`` elements; the reference loop otherwise.
         *Why linear_scan only for the traced graph*: its gain is in onnxruntime's per-op cost; in
         PyTorch eager the reference loop is no slower (docs/training.md, *Throughput*).
         """
         if method not in ("auto", "fast", "sequential", "fused"):
             raise ValueError(f"Mamba.scan method={method!r}: expected 'auto', 'fast', 'sequential' or 'fused'")
+        if method == "fused" and not fused_scan.available():
+            raise ValueError("Mamba.scan method='fused': the fused CPU kernels are not available "
+                             "(no C compiler, or GMN_FUSED_SCAN=0); use 'auto' or 'sequential'")
         batch, length, _ = x.shape
         fresh = state is None  # the fused kernel has no initial-state input
         if valid is not None:

@@ -4,11 +4,12 @@
     y_t = Σ_n C_t[n] h_t[n]                                          y (d_inner,)
 
 ``keep`` (B, L) multiplies the carried state before step t (0 = an episode starts at t, the
-rollout replay's reset); without it every keep is 1. The D skip and the z gate stay in PyTorch
-for training; inference (nothing to differentiate) has two forward-only passes that take in the
-rest of Mamba's elementwise work: ``conv_silu`` (depthwise causal conv + SiLU) and ``mamba_inner``
-(softplus(Δ) + the recurrence + D skip + SiLU(z) gate), used by ``Mamba.scan`` / ``Mamba.step``
-under ``torch.no_grad()`` (docs/training.md, *Throughput*).
+rollout replay's reset); without it every keep is 1. Two more passes take in the rest of Mamba's
+elementwise work: ``conv_silu`` (depthwise causal conv + SiLU) and ``mamba_inner`` (softplus(Δ) +
+the recurrence + D skip + SiLU(z) gate) — forward-only for inference (``Mamba.scan`` /
+``Mamba.step`` under ``torch.no_grad()``), and as ``conv_silu_train`` / ``mamba_inner_train`` with
+their own backward and the replay's resets for the training update (``Mamba._scan_train``;
+docs/training.md, *Throughput*).
 
 *Why*: in eager PyTorch every token of the scan is ~6 ops over a (B, d_state, d_inner) tensor, and
 their autograd graph is as many again — ~70 % of a quickstart training step (docs/training.md).

@@ -118,6 +118,13 @@ def test_without_a_compiler_mamba_falls_back_with_a_warning(tmp_path):
 def test_disabled_by_environment(monkeypatch):
     monkeypatch.setenv("GMN_FUSED_SCAN", "0")
     assert not fused.available()
+    m = Mamba(8)
+    x = torch.randn(2, 5, 8, requires_grad=True)
+    y, _ = m.scan(x)  # auto: the PyTorch path, with autograd
+    y.sum().backward()
+    assert x.grad is not None
+    with pytest.raises(ValueError, match="method='fused'.*not available"):
+        m.scan(x, method="fused")
 
 
 def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
