@@ -321,7 +321,7 @@ class Mamba(nn.Module):
         to float rounding as the PyTorch path (tested, values and gradients)."""
         xz = self.in_proj(x)  # (B, L, 2·d_inner): u | z
         k, d = self.d_conv, self.d_inner
-        u_in, z = xz[..., :d], xz[..., d:]  # strided views; the passes read them in place
+        u_in, z = xz.chunk(2, dim=-1)  # strided views the passes read in place (their backward: one cat)
         prev = None if state is None else state.conv
         wT = self.conv1d.weight[:, 0, :].t()  # (d_conv, d_inner)
         u = fused_scan.conv_silu_train(u_in, prev, keep, wT, self.conv1d.bias)  # (B, L, d_inner)
