@@ -136,6 +136,29 @@ static inline int64_t last_reset(const float *keep_b, int64_t t, int64_t r) {
     return (keep_b && keep_b[t] == 0.0f) ? t : r;
 }
 
+/* Conv input j of token t of sequence b (j < 0: the carried inputs prev, or zeros if NULL) if it
+   reaches the token (j >= r, the last reset: last_reset), else NULL. x rows have stride ldx. */
+static inline const float *conv_input(int64_t b, int64_t j, int64_t r, int64_t L, int64_t D, int64_t K,
+                                      const float *x, int64_t ldx, const float *prev) {
+    if (j < r) return NULL;
+    if (j >= 0) return x + (b * L + j) * ldx;
+    return prev ? prev + (b * (K - 1) + (K - 1) + j) * D : NULL;
+}
+
+/* The conv's sum for token t of sequence b into o (D): sum_k wT[k] x_{t-K+1+k} over the inputs that
+   reach it, in Mamba._causal_conv's order (no bias). */
+static inline void conv_token(int64_t b, int64_t t, int64_t r, int64_t L, int64_t D, int64_t K, const float *x,
+                              int64_t ldx, const float *prev, const float *wT, float *o) {
+    memset(o, 0, sizeof(float) * D);
+    for (int64_t k = 0; k < K; ++k) {
+        const float *src = conv_input(b, t - (K - 1) + k, r, L, D, K, x, ldx, prev);
+        if (!src) continue;
+        const float *wk = wT + k * D;
+        #pragma omp simd
+        for (int64_t d = 0; d < D; ++d) o[d] += src[d] * wk[d];
+    }
+}
+
 /* Depthwise causal conv + SiLU of sequences [b0, b1). x (B, L, ldx): the conv inputs are its first
    D channels; prev (B, K-1, D) the K-1 inputs before token 0, oldest first, or NULL (zeros: a
    sequence start); keep (B, L) or NULL (0 drops every input before token t from its window: an
@@ -148,18 +171,7 @@ void gmn_conv_silu_fwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, 
         for (int64_t t = 0; t < L; ++t) {
             r = last_reset(keep ? keep + b * L : NULL, t, r);
             float *o = out + (b * L + t) * D;
-            memset(o, 0, sizeof(float) * D);
-            for (int64_t k = 0; k < K; ++k) {
-                const int64_t j = t - (K - 1) + k;
-                const float *src;
-                if (j < r) continue;
-                if (j >= 0) src = x + (b * L + j) * ldx;
-                else if (prev) src = prev + (b * (K - 1) + (K - 1) + j) * D;
-                else continue;
-                const float *wk = wT + k * D;
-                #pragma omp simd
-                for (int64_t d = 0; d < D; ++d) o[d] += src[d] * wk[d];
-            }
+            conv_token(b, t, r, L, D, K, x, ldx, prev, wT, o);
             if (bias) {
                 #pragma omp simd
                 for (int64_t d = 0; d < D; ++d) o[d] += bias[d];
@@ -184,18 +196,7 @@ void gmn_conv_silu_bwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, 
         int64_t r = -(K + 1);
         for (int64_t t = 0; t < L; ++t) {
             r = last_reset(keep ? keep + b * L : NULL, t, r);
-            memset(c, 0, sizeof(float) * D);
-            for (int64_t k = 0; k < K; ++k) {
-                const int64_t j = t - (K - 1) + k;
-                const float *src;
-                if (j < r) continue;
-                if (j >= 0) src = x + (b * L + j) * ldx;
-                else if (prev) src = prev + (b * (K - 1) + (K - 1) + j) * D;
-                else continue;
-                const float *wk = wT + k * D;
-                #pragma omp simd
-                for (int64_t d = 0; d < D; ++d) c[d] += src[d] * wk[d];
-            }
+            conv_token(b, t, r, L, D, K, x, ldx, prev, wT, c);
             const float *go = dout + (b * L + t) * D;
             #pragma omp simd
             for (int64_t d = 0; d < D; ++d) {
@@ -206,12 +207,10 @@ void gmn_conv_silu_bwd(int64_t b0, int64_t b1, int64_t L, int64_t D, int64_t K, 
             }
             for (int64_t k = 0; k < K; ++k) {
                 const int64_t j = t - (K - 1) + k;
-                const float *src;
-                float *dsrc;
-                if (j < r) continue;
-                if (j >= 0) { src = x + (b * L + j) * ldx; dsrc = dx + (b * L + j) * D; }
-                else if (prev) { src = prev + (b * (K - 1) + (K - 1) + j) * D; dsrc = dprev ? dprev + (b * (K - 1) + (K - 1) + j) * D : NULL; }
-                else continue;
+                const float *src = conv_input(b, j, r, L, D, K, x, ldx, prev);
+                if (!src) continue;
+                /* the input's gradient row: dx for the new inputs, dprev (if wanted) for the carried */
+                float *dsrc = j >= 0 ? dx + (b * L + j) * D : dprev ? dprev + (b * (K - 1) + (K - 1) + j) * D : NULL;
                 const float *wk = wT + k * D;
                 float *dwk = dwT + k * D;
                 #pragma omp simd

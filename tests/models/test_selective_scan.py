@@ -144,12 +144,24 @@ def test_the_kernel_loops_vectorise_with_gcc(tmp_path):
                             capture_output=True, text=True, check=True).stderr
     lines = fused._SOURCE.splitlines()
     simd_loops = [i + 2 for i, line in enumerate(lines) if "#pragma omp simd" in line]  # 1-based line after it
-    # scan fwd, the recompute, the reverse token, conv + SiLU fwd (3) and bwd (3), softplus Δ, inner fwd,
-    # inner bwd (2)
-    assert len(simd_loops) == 14
+    # scan fwd, the recompute, the reverse token, the conv's sum, conv + SiLU fwd (2) and bwd (3), softplus Δ,
+    # inner fwd, inner bwd (2)
+    assert len(simd_loops) == 13
     vectorised = {int(m) for m in re.findall(r"scan\.c:(\d+):\d+: optimized: loop vectorized", report)}
     for n in simd_loops:  # gcc names the loop's line or its body's first line
         assert vectorised & {n, n + 1}, (n, report)
+
+
+def _mamba_across_softplus(d: int) -> Mamba:
+    """A Mamba(d, d_state 8) with random D and conv bias whose Δ biases put 8 channels above softplus'
+    threshold (20) and 8 deep in its tail (-30)."""
+    m = Mamba(d, d_state=8)
+    with torch.no_grad():
+        m.D.normal_()
+        m.conv1d.bias.normal_()
+        m.dt_proj.bias[:8] = 25.0
+        m.dt_proj.bias[8:16] = -30.0
+    return m
 
 
 @pytest.mark.parametrize("length", [1, 2, 35])
@@ -162,12 +174,7 @@ def test_fused_inference_scan_equals_the_pytorch_path(length, with_state, with_v
     old = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        m = Mamba(32, d_state=8)
-        with torch.no_grad():
-            m.D.normal_()
-            m.conv1d.bias.normal_()
-            m.dt_proj.bias[:8] = 25.0
-            m.dt_proj.bias[8:16] = -30.0
+        m = _mamba_across_softplus(32)
         x = torch.randn(3, length, 32) * 3
         valid = (torch.rand(3, length) > 0.3).float() if with_valid else None
         state = MambaState(torch.randn(3, 3, 64), torch.randn(3, 8, 64)) if with_state else None
@@ -285,12 +292,7 @@ def test_fused_training_scan_equals_the_pytorch_path(batch, length, with_state, 
     old = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        m = Mamba(16, d_state=8)
-        with torch.no_grad():
-            m.D.normal_()
-            m.conv1d.bias.normal_()
-            m.dt_proj.bias[:8] = 25.0
-            m.dt_proj.bias[8:16] = -30.0
+        m = _mamba_across_softplus(16)
         x = torch.randn(batch, length, 16) * 2
         state = (torch.randn(batch, m.d_conv - 1, m.d_inner), torch.randn(batch, m.d_state, m.d_inner)) if with_state else None
         valid = (torch.rand(batch, length) > 0.3).float() if with_valid else None
