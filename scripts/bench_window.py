@@ -56,7 +56,8 @@ def main() -> None:
         raise SystemExit("bench_window: the fused kernels cannot be built here (no C compiler, or GMN_FUSED_SCAN=0)")
     torch.set_num_threads(args.threads)
     base = load_model_config(args.config)
-    fused_ok, omp = Mamba._fused_inference_ok, fused._omp
+    fused_ok, omp, scan_fused = Mamba._fused_inference_ok, fused._omp, Mamba._scan_fused
+    old_scan = lambda self, x, state, valid, keep: Mamba.scan(self, x, state, valid, keep=keep, method="fused")  # noqa: E731
     load_before = os.getloadavg()
     tables = []
     for batch in args.batches:
@@ -72,6 +73,7 @@ def main() -> None:
             for r in range(args.rounds + 1):  # round 0 warms up
                 for name, _, _, on in VARIANTS:
                     Mamba._fused_inference_ok = fused_ok if on in (None, True) else (lambda self, x: False)
+                    Mamba._scan_fused = scan_fused if on in (None, True) else old_scan  # the window rescan
                     fused._omp = omp and on in (None, True)
                     policy, obs, state = runs[name]
                     t0 = time.perf_counter()
@@ -82,7 +84,7 @@ def main() -> None:
                     runs[name][2] = state
                     if r:
                         times[name].append(dt * 1e3)
-        Mamba._fused_inference_ok, fused._omp = fused_ok, omp
+        Mamba._fused_inference_ok, fused._omp, Mamba._scan_fused = fused_ok, omp, scan_fused
         ref = statistics.median(times["Transformer, window"])
         lines = [f"batch {batch}, {args.threads} thread(s), T = {args.memory_length}, {args.rounds} rounds × "
                  f"{args.steps} steps:", "",

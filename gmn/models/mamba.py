@@ -185,8 +185,7 @@ class Mamba(nn.Module):
         ``keep`` (B, L) float/bool: 0 resets the carried state (conv and SSM) before token t.
         ``method``: ``"sequential"`` (the PyTorch reference loop), ``"fast"`` (``linear_scan``),
         ``"fused"`` (``selective_scan``, CPU float32, the other ops in PyTorch) or ``"auto"``: on CPU
-        outside tracing, when the kernels are available, the fused passes (``_scan_inference`` without
-        autograd and resets, else ``_scan_train``); while tracing (the ONNX export) fast when (B, L, d_inner,
+        outside tracing, when the kernels are available, the fused passes (``_scan_fused``); while tracing (the ONNX export) fast when (B, L, d_inner,
         d_state) has at most ``FAST_SCAN_MAX_ELEMENTS`` elements; the reference loop otherwise.
         *Why linear_scan only for the traced graph*: its gain is in onnxruntime's per-op cost; in
         PyTorch eager the reference loop is no slower (docs/training.md, *Throughput*).
@@ -201,10 +200,8 @@ class Mamba(nn.Module):
         if valid is not None:
             valid = valid.to(x.dtype)
             x = x * valid.unsqueeze(-1)
-        if keep is None and method == "auto" and self._fused_inference_ok(x):
-            return self._scan_inference(x, state, valid)
-        if method == "auto" and self._fused_cpu_ok(x):  # eager CPU training: the passes with their backward
-            return self._scan_train(x, state, valid, keep)
+        if method == "auto" and self._fused_cpu_ok(x):  # eager CPU: the fused passes (inference or training)
+            return self._scan_fused(x, state, valid, keep)
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (B, L, d_inner) each
         # Causal depthwise conv over [carried inputs, new inputs]; with a zero state this equals
         # mamba_ssm's conv1d(padding=d_conv-1)[..., :L].
@@ -312,52 +309,44 @@ class Mamba(nn.Module):
             tail.append(last[:, j:j + 1] if alive is None else last[:, j:j + 1] * alive)
         return torch.cat(tail, dim=1)
 
-    def _scan_train(self, x: Tensor, state: Optional[MambaState], valid: Optional[Tensor],
-                    keep: Optional[Tensor]) -> tuple[Tensor, MambaState]:
-        """``scan`` in eager CPU training: the conv + SiLU and softplus(Δ) + the recurrence + D skip +
-        SiLU(z) gate as two fused C passes with their own backward (``selective_scan.conv_silu_train``,
-        ``mamba_inner_train``) around the three projections, instead of ~15 elementwise ops and their
-        autograd graph over (B, L, d_inner) tensors (docs/training.md, *Throughput*). The same function
-        to float rounding as the PyTorch path (tested, values and gradients)."""
-        xz = self.in_proj(x)  # (B, L, 2·d_inner): u | z
-        k, d = self.d_conv, self.d_inner
-        u_in, z = xz.chunk(2, dim=-1)  # strided views the passes read in place (their backward: one cat)
-        prev = None if state is None else state.conv
-        wT = self.conv1d.weight[:, 0, :].t()  # (d_conv, d_inner)
-        u = fused_scan.conv_silu_train(u_in, prev, keep, wT, self.conv1d.bias)  # (B, L, d_inner)
-        head = u_in.new_zeros(u_in.shape[0], k - 1, d) if prev is None else prev
-        last = torch.cat([head, u_in[:, max(0, u_in.shape[1] - (k - 1)):]], dim=1)[:, -(k - 1):]  # the last d_conv - 1 inputs
-        new_conv = last if keep is None else self._conv_tail(last, keep.to(x.dtype))
-        dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
-        At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
-        y, h = fused_scan.mamba_inner_train(u, dt @ self.dt_proj.weight.t(), self.dt_proj.bias, valid, At, B, C,
-                                            self.D, z, None if state is None else state.ssm, keep)
-        return self.out_proj(y), MambaState(new_conv.contiguous(), h)
-
     def _fused_inference_ok(self, x: Tensor) -> bool:
         """The fused inference path: eager CPU float32 with nothing to differentiate."""
         return self._fused_cpu_ok(x) and not (torch.is_grad_enabled() and (
             x.requires_grad or any(p.requires_grad for p in self.parameters())))
 
-    def _scan_inference(self, x: Tensor, state: Optional[MambaState], valid: Optional[Tensor]) -> tuple[Tensor, MambaState]:
-        """``scan`` (no ``keep``) in two fused C passes around the projections: conv + SiLU, then
-        softplus(Δ) + the recurrence + D skip + SiLU(z) gate — the ~15 elementwise ops of the
-        PyTorch path over (B, L, d_inner) tensors in two (docs/training.md, *Throughput*). Same
-        function to float rounding (tested against the PyTorch path); no backward."""
+    def _scan_fused(self, x: Tensor, state: Optional[MambaState], valid: Optional[Tensor],
+                    keep: Optional[Tensor]) -> tuple[Tensor, MambaState]:
+        """``scan`` on the CPU with the fused C passes around the three projections: conv + SiLU, then
+        softplus(Δ) + the recurrence + D skip + SiLU(z) gate — the ~15 elementwise ops of the PyTorch
+        path over (B, L, d_inner) tensors in two (docs/training.md, *Throughput*). Inference (nothing
+        to differentiate, no resets) runs the forward-only kernels (``selective_scan.conv_silu``,
+        ``mamba_inner``); training and the replay's resets their versions with a backward
+        (``conv_silu_train``, ``mamba_inner_train``). The same function to float rounding as the
+        PyTorch path (tested, values and gradients)."""
         xz = self.in_proj(x)  # (B, L, 2·d_inner): u | z
-        k, d = self.d_conv, self.d_inner
+        k, d, length = self.d_conv, self.d_inner, x.shape[1]
+        u_in, z = xz.chunk(2, dim=-1)  # strided views the passes read in place (their backward: one cat)
         prev = None if state is None else state.conv
         wT = self.conv1d.weight[:, 0, :].t()  # (d_conv, d_inner)
-        u = fused_scan.conv_silu(xz, d, prev, wT, self.conv1d.bias)  # (B, L, d_inner)
-        if xz.shape[1] >= k - 1:
-            new_conv = xz[:, xz.shape[1] - (k - 1):, :d]  # the last d_conv - 1 conv inputs
+        train = keep is not None or not self._fused_inference_ok(x)
+        if train:
+            u = fused_scan.conv_silu_train(u_in, prev, keep, wT, self.conv1d.bias)  # (B, L, d_inner)
         else:
-            head = xz.new_zeros(xz.shape[0], k - 1, d) if prev is None else prev
-            new_conv = torch.cat([head, xz[..., :d]], dim=1)[:, -(k - 1):]
+            u = fused_scan.conv_silu(xz, d, prev, wT, self.conv1d.bias)
+        if length >= k - 1:
+            last = u_in[:, length - (k - 1):]  # the last d_conv - 1 conv inputs
+        else:
+            head = u_in.new_zeros(u_in.shape[0], k - 1, d) if prev is None else prev
+            last = torch.cat([head, u_in], dim=1)[:, -(k - 1):]
+        new_conv = last if keep is None else self._conv_tail(last, keep.to(x.dtype))
         dt, B, C = torch.split(self.x_proj(u), [self.dt_rank, self.d_state, self.d_state], dim=-1)
+        dtr = dt @ self.dt_proj.weight.t()  # Δ before its bias and softplus: (B, L, d_inner)
         At = -torch.exp(self.A_log.float()).t()  # (d_state, d_inner)
-        y, h = fused_scan.mamba_inner(u, dt @ self.dt_proj.weight.t(), self.dt_proj.bias, valid, At, B, C, self.D,
-                                      xz, None if state is None else state.ssm)
+        h0 = None if state is None else state.ssm
+        if train:
+            y, h = fused_scan.mamba_inner_train(u, dtr, self.dt_proj.bias, valid, At, B, C, self.D, z, h0, keep)
+        else:
+            y, h = fused_scan.mamba_inner(u, dtr, self.dt_proj.bias, valid, At, B, C, self.D, xz, h0)
         return self.out_proj(y), MambaState(new_conv.contiguous(), h)
 
     def _fused_cpu_ok(self, x: Tensor) -> bool:
@@ -386,8 +375,8 @@ class Mamba(nn.Module):
         carries no shape arithmetic."""
         if self._fused_inference_ok(x):  # eager inference: the scan's two fused passes over one token
             lead = x.shape[:-1]
-            y, st = self._scan_inference(x.reshape(-1, 1, self.d_model), MambaState(
-                state.conv.reshape(-1, *state.conv.shape[-2:]), state.ssm.reshape(-1, *state.ssm.shape[-2:])), None)
+            y, st = self._scan_fused(x.reshape(-1, 1, self.d_model), MambaState(
+                state.conv.reshape(-1, *state.conv.shape[-2:]), state.ssm.reshape(-1, *state.ssm.shape[-2:])), None, None)
             return y.view(*lead, self.d_model), MambaState(st.conv.view(state.conv.shape), st.ssm.view(state.ssm.shape))
         u, z = self.in_proj(x).chunk(2, dim=-1)  # (*, d_inner) each
         window = torch.cat([state.conv, u.unsqueeze(-2)], dim=-2)  # (*, d_conv, d_inner)

@@ -8,7 +8,7 @@ rollout replay's reset); without it every keep is 1. Two more passes take in the
 elementwise work: ``conv_silu`` (depthwise causal conv + SiLU) and ``mamba_inner`` (softplus(Δ) +
 the recurrence + D skip + SiLU(z) gate) — forward-only for inference (``Mamba.scan`` /
 ``Mamba.step`` under ``torch.no_grad()``), and as ``conv_silu_train`` / ``mamba_inner_train`` with
-their own backward and the replay's resets for the training update (``Mamba._scan_train``;
+their own backward and the replay's resets for the training update (``Mamba._scan_fused``;
 docs/training.md, *Throughput*).
 
 *Why*: in eager PyTorch every token of the scan is ~6 ops over a (B, d_state, d_inner) tensor, and
@@ -643,19 +643,20 @@ def selective_scan(u: Tensor, dt: Tensor, At: Tensor, Bm: Tensor, Cm: Tensor, h0
     h0 (B, d_state, d_inner) or None (zero); keep (B, L) or None. Returns y (B, L, d_inner) = Σ_n C h
     (no D skip, no gate) and the final state (B, d_state, d_inner). float32 CPU tensors; differentiable
     in u, dt, At, Bm, Cm, h0. Call only when ``available()``."""
-    f32 = torch.float32
-    tensors = [u, dt, At, Bm, Cm] + [x for x in (h0, keep) if x is not None]
-    if any(x.dtype != f32 or x.device.type != "cpu" for x in tensors):
-        raise ValueError("selective_scan: expected float32 CPU tensors")
+    _float32_cpu([u, dt, At, Bm, Cm] + [x for x in (h0, keep) if x is not None], "selective_scan")
     c = [x.contiguous() for x in (u, dt, At, Bm, Cm)]
     h0 = None if h0 is None else h0.contiguous()
     keep = None if keep is None else keep.detach().contiguous()
     return _SelectiveScan.apply(*c, h0, keep)
 
 
-def _inference_ok(tensors) -> None:
+def _float32_cpu(tensors, what: str) -> None:
     if any(x.dtype != torch.float32 or x.device.type != "cpu" for x in tensors):
-        raise ValueError("fused Mamba inference: expected float32 CPU tensors")
+        raise ValueError(f"{what}: expected float32 CPU tensors")
+
+
+def _inference_ok(tensors) -> None:
+    _float32_cpu(tensors, "fused Mamba inference")
     if torch.is_grad_enabled() and any(x.requires_grad for x in tensors):
         raise ValueError("fused Mamba inference: no backward; call it under torch.no_grad() or on tensors without grad")
 
@@ -711,10 +712,9 @@ def _rows(x: Tensor) -> tuple[Tensor, int]:
     return x, x.stride(1)
 
 
-def _accumulators(batch: int, width: int, like: Tensor) -> tuple[Tensor, int]:
+def _accumulators(batch: int, width: int, like: Tensor) -> Tensor:
     """Zeroed per-thread accumulators (threads, width) for a backward over ``batch`` sequences."""
-    n = max(1, min(torch.get_num_threads(), batch))
-    return like.new_zeros(n, width), n
+    return like.new_zeros(max(1, min(torch.get_num_threads(), batch)), width)
 
 
 class _ConvSilu(torch.autograd.Function):
@@ -738,7 +738,7 @@ class _ConvSilu(torch.autograd.Function):
         dout = dout.contiguous()
         dx = x.new_empty(batch, length, d)
         dprev = torch.empty_like(prev) if prev is not None and ctx.needs_input_grad[1] else None
-        acc, _ = _accumulators(batch, (k + 1) * d, x)
+        acc = _accumulators(batch, (k + 1) * d, x)
         args = (length, d, k, _ptr(x), ldx, _ptr(prev), _ptr(keep), _ptr(wT), _ptr(bias), _ptr(dout), _ptr(dx),
                 _ptr(dprev), _BWD_DA)
         _run("gmn_conv_silu_bwd", batch, args, lambda i: acc[i].data_ptr())
@@ -772,7 +772,7 @@ class _Inner(torch.autograd.Function):
         du, ddtr, dz = torch.empty_like(u), torch.empty_like(u), torch.empty_like(u)
         dB, dC = torch.empty_like(Bm), torch.empty_like(Cm)
         dh0 = torch.empty_like(h0) if h0 is not None else None
-        acc, _ = _accumulators(batch, s * d + 2 * d, u)
+        acc = _accumulators(batch, s * d + 2 * d, u)
         args = (length, s, d, _ptr(u), _ptr(dtr), _ptr(dtb), _ptr(valid), _ptr(At), _ptr(Bm), _ptr(Cm), _ptr(Dsk),
                 _ptr(z), ldz, _ptr(h0), _ptr(keep), _ptr(ys), _ptr(dy), _ptr(dhT), _ptr(du), _ptr(ddtr), _ptr(dz),
                 _ptr(dB), _ptr(dC), _ptr(dh0), _BWD_DA)
@@ -782,18 +782,13 @@ class _Inner(torch.autograd.Function):
         return du, ddtr, ddtb, None, dAt, dB, dC, dD, dz, dh0, None
 
 
-def _train_ok(tensors) -> None:
-    if any(x.dtype != torch.float32 or x.device.type != "cpu" for x in tensors):
-        raise ValueError("fused Mamba training passes: expected float32 CPU tensors")
-
-
 def conv_silu_train(x: Tensor, prev: Optional[Tensor], keep: Optional[Tensor], wT: Tensor,
                     bias: Optional[Tensor]) -> Tensor:
     """``conv_silu`` with a backward and resets: SiLU(depthwise causal conv) of x (B, L, d_inner)
     (e.g. the u half of the in-projection, a strided view) from prev (B, d_conv - 1, d_inner) or None
     (zero padding), where keep (B, L) = 0 drops every input before token t (None: no resets).
     Differentiable in x, prev, wT (d_conv, d_inner) and bias (d_inner). Call only when ``available()``."""
-    _train_ok([x, wT] + [t for t in (prev, keep, bias) if t is not None])
+    _float32_cpu([x, wT] + [t for t in (prev, keep, bias) if t is not None], "fused Mamba training passes")
     prev = None if prev is None else prev.contiguous()
     keep = None if keep is None else keep.detach().to(torch.float32).contiguous()
     bias = None if bias is None else bias.contiguous()
@@ -809,7 +804,8 @@ def mamba_inner_train(u: Tensor, dtr: Tensor, dt_bias: Tensor, valid: Optional[T
     state (B, d_state, d_inner)); differentiable in every tensor but valid and keep. The backward
     recomputes Δ and the states of one sequence at a time, as ``selective_scan``'s. Call only when
     ``available()``."""
-    _train_ok([u, dtr, dt_bias, At, Bm, Cm, D, z] + [t for t in (valid, h0, keep) if t is not None])
+    _float32_cpu([u, dtr, dt_bias, At, Bm, Cm, D, z] + [t for t in (valid, h0, keep) if t is not None],
+                 "fused Mamba training passes")
     u, dtr, dt_bias, At, Bm, Cm, D = (t.contiguous() for t in (u, dtr, dt_bias, At, Bm, Cm, D))
     valid = None if valid is None else valid.detach().to(torch.float32).contiguous()
     keep = None if keep is None else keep.detach().to(torch.float32).contiguous()

@@ -168,7 +168,7 @@ def _mamba_across_softplus(d: int) -> Mamba:
 @pytest.mark.parametrize("with_state,with_valid", [(False, False), (False, True), (True, False), (True, True)])
 @pytest.mark.parametrize("threads", [1, 2])
 def test_fused_inference_scan_equals_the_pytorch_path(length, with_state, with_valid, threads):
-    """Mamba.scan under no_grad (conv + SiLU and softplus + scan + D + gate fused) == the autograd
+    """Mamba.scan under no_grad (conv + SiLU and softplus + scan + D + gate fused) == the PyTorch
     path, to float rounding; Δ biases reach both sides of softplus' threshold (20) and its tail."""
     torch.manual_seed(length * 10 + 2 * with_state + with_valid)
     old = torch.get_num_threads()
@@ -187,7 +187,7 @@ def test_fused_inference_scan_equals_the_pytorch_path(length, with_state, with_v
         finally:
             fused.mamba_inner = real
         assert calls, "the fused inference path was not taken under no_grad"
-        y_ref, st_ref = m.scan(x.requires_grad_(), state, valid)  # autograd: the PyTorch path
+        y_ref, st_ref = m.scan(x, state, valid, method="sequential")  # the PyTorch reference loop
         torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
         torch.testing.assert_close(st.ssm, st_ref.ssm, atol=1e-5, rtol=1e-5)
         torch.testing.assert_close(st.conv, st_ref.conv, atol=0, rtol=0)
