@@ -87,6 +87,30 @@ class _Runner:
                 "update_s": statistics.median(self.t_upd)}
 
 
+
+
+def scan_before_fused_training(scan_fused):
+    """``Mamba._scan_fused`` as it ran before the fused training passes (2026-12-25), for the in-process
+    A/B scripts of docs/results: the fused inference passes where nothing needs a gradient and no reset
+    comes, else the PyTorch ops around the fused recurrence (``method="fused"``). ``scan_fused``: the
+    current ``Mamba._scan_fused``."""
+    def scan(self, x, state, valid, keep):
+        if keep is None and self._fused_inference_ok(x):
+            return scan_fused(self, x, state, valid, keep)
+        return type(self).scan(self, x, state, valid, keep=keep, method="fused")
+    return scan
+
+def print_ab_table(rows: list, threads: int, load_before: tuple) -> None:
+    """The Markdown table of an in-process before/after run (docs/results/*/ab.py): rows of
+    (label, {"before": row, "after": row} as ``_Runner.row`` gives them, iterations), with the load average."""
+    print(f"\ntorch {torch.__version__}, {threads} thread(s), load average {load_before[0]:.2f} before, "
+          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
+    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
+    print("|---|---|---|---|---|---|")
+    for label, r, iters in rows:
+        b, a = r["before"], r["after"]
+        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+
 def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int,
           dagger_replay: int | None = None, warmup: int = 1) -> list[dict]:
     """Old and new training step of one config, alternating iterations so load drifts hit both;

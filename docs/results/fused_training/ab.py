@@ -5,9 +5,10 @@ drifts hit both).
     python docs/results/fused_training/ab.py [--threads 2] [--iters 8] [--rows quickstart paper:mamba:stream:4x8 ...]
 
 *before* = ``Mamba.scan``'s previous training path: the conv, SiLU, softplus, D skip and gate as
-PyTorch ops around the fused selective scan (``method="fused"``, what ``"auto"`` chose before);
-*after* = this checkout's ``Mamba._scan_train`` (``selective_scan.conv_silu_train`` and
-``mamba_inner_train``, fused passes with their own backward). Rows: the quickstart's DAgger step
+PyTorch ops around the fused selective scan (``method="fused"``, what ``"auto"`` chose before; the
+no-grad rollout keeps the fused inference passes either way);
+*after* = this checkout's ``Mamba._scan_fused`` (in the update ``selective_scan.conv_silu_train``
+and ``mamba_inner_train``, fused passes with their own backward). Rows: the quickstart's DAgger step
 (16 envs × 16 steps, one replay) and paper-size A2C steps at E envs × L steps
 (``scripts/bench_train.py``'s runner); ``paper:transformer:window:...`` has no Mamba block, so its
 two columns measure the noise. Prints a Markdown table with the load average (docs/training.md,
@@ -27,16 +28,14 @@ import yaml
 ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from bench_train import _Runner  # noqa: E402
+from bench_train import _Runner, print_ab_table, scan_before_fused_training  # noqa: E402
 
 from gmn.models import selective_scan  # noqa: E402
 from gmn.models.config import ModelConfig  # noqa: E402
 from gmn.models.mamba import Mamba  # noqa: E402
 
 
-def _scan_before(self, x, state, valid, keep):
-    """The training path before the fused passes (the PyTorch ops around the fused recurrence)."""
-    return Mamba.scan(self, x, state, valid, keep=keep, method="fused")
+_SCAN_FUSED = Mamba._scan_fused
 
 
 def main() -> None:
@@ -51,7 +50,7 @@ def main() -> None:
         raise SystemExit("the fused scan could not be built (a C compiler is needed)")
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()
-    variants = {"before": _scan_before, "after": Mamba._scan_train}
+    variants = {"before": scan_before_fused_training(_SCAN_FUSED), "after": _SCAN_FUSED}
     rows = []
     for name in args.rows:
         if name == "quickstart":
@@ -67,17 +66,11 @@ def main() -> None:
         iters = args.iters if envs * steps <= 256 else max(2, args.iters // 4)
         for i in range(iters + 1):
             for k, runner in runners.items():
-                Mamba._scan_train = variants[k]
+                Mamba._scan_fused = variants[k]
                 runner.iteration(record=i >= 1)
-        Mamba._scan_train = variants["after"]
+        Mamba._scan_fused = variants["after"]
         rows.append((label, {k: r.row(k) for k, r in runners.items()}, iters))
-    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
-          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
-    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
-    print("|---|---|---|---|---|---|")
-    for label, r, iters in rows:
-        b, a = r["before"], r["after"]
-        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+    print_ab_table(rows, args.threads, load_before)
 
 
 if __name__ == "__main__":

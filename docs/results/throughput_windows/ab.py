@@ -3,13 +3,14 @@ variants alternating iteration by iteration on their own runners (so load drifts
 
     python docs/results/throughput_windows/ab.py [--threads 2] [--iters 8] [--rows quickstart paper:stream:4x8 paper:stream:12x50]
 
-*before* = 6d14f81's fused-scan library and its ``forward_sequence`` / ``_temporal_sequence``
+*before* = 6d14f81's fused-scan module (library and wrappers) and its ``forward_sequence`` / ``_temporal_sequence``
 (every step's memory reset, pushed and stacked: (L·B, N, T, d), then ``TargetAttention.forward``),
 both read from git; *after* = this checkout's (the backward keeps the recompute's decays;
 the stream memory read as windows of one sequence, ``TargetAttention.forward_windows``). Rows:
 the quickstart's DAgger step (16 envs × 16 steps, one replay) and the paper-size stream model's
-A2C step at E envs × L steps (``scripts/bench_train.py``'s runner). Prints a Markdown table with
-the load average (docs/training.md, *Throughput*).
+A2C step at E envs × L steps (``scripts/bench_train.py``'s runner). Both sides train Mamba as it
+was then (``bench_train.scan_before_fused_training``: the fused training passes came later). Prints
+a Markdown table with the load average (docs/training.md, *Throughput*).
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from bench_train import _Runner  # noqa: E402
+from bench_train import _Runner, print_ab_table, scan_before_fused_training  # noqa: E402
 
+from gmn.models import mamba as mamba_module  # noqa: E402
 from gmn.models import policy as policy_module  # noqa: E402
 from gmn.models import selective_scan  # noqa: E402
 from gmn.models.config import ModelConfig  # noqa: E402
@@ -48,12 +50,13 @@ def module_before(path: str, tmp: Path):
     return module
 
 
-def old_scan_library(tmp: Path):
-    """6d14f81's fused-scan library (its own C source, compiled into the kernel cache)."""
+def old_scan_module(tmp: Path):
+    """6d14f81's fused-scan module (its own C source, compiled into the kernel cache, and the wrappers
+    that match it)."""
     module = module_before("gmn/models/selective_scan.py", tmp)
     if not (module.available() and selective_scan.available()):
         raise SystemExit("the fused scan could not be built (a C compiler is needed)")
-    return module._lib
+    return module
 
 
 def main() -> None:
@@ -67,11 +70,14 @@ def main() -> None:
     load_before = os.getloadavg()
     cls = policy_module.GraphMambaNavPolicy
     with tempfile.TemporaryDirectory() as tmp:
-        libs = {"before": old_scan_library(Path(tmp)), "after": selective_scan._lib}
+        libs = {"before": old_scan_module(Path(tmp)), "after": selective_scan}
         old_cls = module_before("gmn/models/policy.py", Path(tmp)).GraphMambaNavPolicy
     # 6d14f81's replay: its forward_sequence and _temporal_sequence (which stacks every step's memory)
     methods = {"before": (old_cls.forward_sequence, old_cls._temporal_sequence),
                "after": (cls.forward_sequence, cls._temporal_sequence)}
+    # Mamba's training path as both sides had it (the fused training passes came later, 2026-12-25)
+    scan_fused = mamba_module.Mamba._scan_fused
+    mamba_module.Mamba._scan_fused = scan_before_fused_training(scan_fused)
     rows = []
     for name in args.rows:
         if name == "quickstart":
@@ -87,18 +93,13 @@ def main() -> None:
         iters = args.iters if envs * steps <= 256 else max(2, args.iters // 4)
         for i in range(iters + 1):
             for k, runner in runners.items():
-                selective_scan._lib = libs[k]
+                mamba_module.fused_scan = libs[k]
                 cls.forward_sequence, cls._temporal_sequence = methods[k]
                 runner.replay = runner.policy.forward_sequence  # the A2C rows bound it at construction
                 runner.iteration(record=i >= 1)
         rows.append((label, {k: r.row(k) for k, r in runners.items()}, iters))
-    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
-          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
-    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
-    print("|---|---|---|---|---|---|")
-    for label, r, iters in rows:
-        b, a = r["before"], r["after"]
-        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+    mamba_module.Mamba._scan_fused, mamba_module.fused_scan = scan_fused, selective_scan
+    print_ab_table(rows, args.threads, load_before)
 
 
 if __name__ == "__main__":
