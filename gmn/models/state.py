@@ -123,7 +123,12 @@ class PolicyState(NamedTuple):
         return {name: t for name, t in zip(FIELDS, self) if 0 not in t.shape[1:]}
 
     def reset(self, done: Tensor) -> "PolicyState":
-        """state · (1 - done) per batch row; done (B,) float or bool, 1 = a new episode starts. Pure."""
+        """state · (1 - done) per batch row; done (B,) float or bool, 1 = a new episode starts. Pure.
+
+        With no row starting it returns ``self``: bitwise what the multiply by 1 gives, without
+        rewriting every field (on the rollout's step that was 15 % of the time, docs/training.md)."""
+        if not bool(done.any()):
+            return self
         keep = 1.0 - done.to(self.lstm_h.dtype)
         return PolicyState(*(reset_rows(t, keep) for t in self))
 

@@ -43,6 +43,11 @@ def push(memory: Tensor, valid: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
     return memory, valid
 
 
+def _stack_layers(states: list[Tensor]) -> Tensor:
+    """Per-layer states (B, ...) → (B, layers, ...); one layer is a view, not the copy ``stack`` makes."""
+    return states[0].unsqueeze(1) if len(states) == 1 else torch.stack(states, 1)
+
+
 def fifo_windows(keep: Tensor, valid0: Tensor, memory_length: int) -> Tensor:
     """Which slots of a rollout's track sequence every step's FIFO memory holds, as a mask.
 
@@ -108,7 +113,7 @@ class TemporalScan(nn.Module):
             u = u + y
             new_conv.append(state.conv)
             new_ssm.append(state.ssm)
-        return self.norm_out(u), torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
+        return self.norm_out(u), _stack_layers(new_conv), _stack_layers(new_ssm)
 
     def scan_stream(self, x: Tensor, keep: Tensor, conv: Tensor, ssm: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """``scan_step`` over a whole rollout at once: x (L, B, N, d) = X_t of every step, keep (L, B)
@@ -128,7 +133,7 @@ class TemporalScan(nn.Module):
             new_conv.append(state.conv.view(b, n, *conv.shape[3:]))
             new_ssm.append(state.ssm.view(b, n, *ssm.shape[3:]))
         y = self.norm_out(u).view(b, n, length, d).permute(2, 0, 1, 3)  # (L, B, N, d)
-        return y, torch.stack(new_conv, 1), torch.stack(new_ssm, 1)
+        return y, _stack_layers(new_conv), _stack_layers(new_ssm)
 
     def forward(self, x: Tensor, memory: Tensor, valid: Tensor, conv: Tensor, ssm: Tensor):
         """x (B, N, d) = X_t. Returns (attended (B, N, T, d), memory, valid, conv, ssm) — the new state."""

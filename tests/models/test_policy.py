@@ -25,6 +25,7 @@ VARIANTS = {
     "random_order": dict(ordering="random"),
     "random_fixed_edges": dict(edge_prior="random_fixed"),
     "view_change": dict(memory_mode="stream", view_change=True),
+    "stream_one_layer": dict(memory_mode="stream", temporal_layers=1),  # the quickstart's: states as views
 }
 
 
@@ -85,6 +86,9 @@ def test_reset_really_clears_the_state(embeddings):
     partial = used.reset(torch.tensor([0.0, 1.0]))
     for x, y in zip(partial, used):
         assert torch.equal(x[0], y[0]) and x[1].abs().sum() == 0
+    # no row starting: the state itself, bit for bit what the multiply by 1 would give
+    assert used.reset(torch.zeros(2)) is used
+    assert all(torch.equal(x * 1.0, x) for x in used)
 
 
 def test_window_equals_stream_for_the_first_T_steps(embeddings):
