@@ -126,7 +126,7 @@ class PolicyState(NamedTuple):
         """state · (1 - done) per batch row; done (B,) float or bool, 1 = a new episode starts. Pure.
 
         With no row starting it returns ``self``: bitwise what the multiply by 1 gives, without
-        rewriting every field (on the rollout's step that was 15 % of the time, docs/training.md)."""
+        rewriting every field at every rollout step (docs/training.md, *Throughput*)."""
         if not bool(done.any()):
             return self
         keep = 1.0 - done.to(self.lstm_h.dtype)
