@@ -100,16 +100,19 @@ def scan_before_fused_training(scan_fused):
         return type(self).scan(self, x, state, valid, keep=keep, method="fused")
     return scan
 
-def print_ab_table(rows: list, threads: int, load_before: tuple) -> None:
+def print_ab_table(rows: list, threads: int, load_before: tuple, rollout: bool = False) -> None:
     """The Markdown table of an in-process before/after run (docs/results/*/ab.py): rows of
-    (label, {"before": row, "after": row} as ``_Runner.row`` gives them, iterations), with the load average."""
+    (label, {"before": row, "after": row} as ``_Runner.row`` gives them, iterations), with the load average;
+    ``rollout`` adds the rollout-only env steps/s of both."""
     print(f"\ntorch {torch.__version__}, {threads} thread(s), load average {load_before[0]:.2f} before, "
           f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
-    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |")
-    print("|---|---|---|---|---|---|")
+    extra = " before: rollout only (steps/s) | after: rollout only (steps/s) |" if rollout else ""
+    print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |" + extra)
+    print("|---|---|---|---|---|---|" + ("---|---|" if rollout else ""))
     for label, r, iters in rows:
         b, a = r["before"], r["after"]
-        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |")
+        cells = f" {b['rollout_sps']:.1f} | {a['rollout_sps']:.1f} |" if rollout else ""
+        print(f"| {label} | {iters} | {b['sps']:.1f} | {a['sps']:.1f} | {b['update_s']:.3f} | {a['update_s']:.3f} |" + cells)
 
 def bench(name: str, config: ModelConfig, data_dir: str, num_envs: int, steps: int, iters: int,
           dagger_replay: int | None = None, warmup: int = 1) -> list[dict]:

@@ -8,17 +8,16 @@ Both are meant to be bitwise the same computation: ``--check K`` first runs K DA
 the quickstart on two runners built alike, one per variant, and compares with ``torch.equal``
 every rollout field (observations, actions, log-probs, values, rewards, dones, expert labels), the
 recurrent state after each rollout and every parameter after each update; it stops with an error
-on the first difference. Then the quickstart's DAgger step (16 envs × 16 steps, one replay;
-``scripts/bench_train.py``'s runner) alternates between the variants for ``--iters`` recorded
-iterations; the table gives the medians of the step, the rollout alone and the update, with the
-load average (docs/training.md, *Throughput*).
+on the first difference. Then the quickstart's DAgger step (configs/quickstart.yaml's envs,
+rollout steps and replays; ``scripts/bench_train.py``'s runner) alternates between the variants for
+``--iters`` recorded iterations; ``bench_train.print_ab_table`` gives the medians of the step, the
+update and the rollout alone, with the load average (docs/training.md, *Throughput*).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 from pathlib import Path
 
@@ -28,7 +27,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from bench_train import _Runner  # noqa: E402
+from bench_train import _Runner, print_ab_table  # noqa: E402
 
 from gmn.models import temporal  # noqa: E402
 from gmn.models.config import ModelConfig  # noqa: E402
@@ -62,8 +61,14 @@ def _tensors(runner: _Runner) -> dict[str, torch.Tensor]:
     return out
 
 
-def check(config: ModelConfig, data_dir: str, replay: int, iters: int) -> int:
-    runners = {k: _Runner(config, data_dir, 16, 16, old=False, dagger_replay=replay) for k in VARIANTS}
+def _runners(config: ModelConfig, data_dir: str, algo: dict) -> dict[str, _Runner]:
+    """One quickstart DAgger runner per variant, built alike (the same seeds)."""
+    return {k: _Runner(config, data_dir, algo["num_envs"], algo["rollout_steps"], old=False,
+                       dagger_replay=algo["dagger_replay"]) for k in VARIANTS}
+
+
+def check(config: ModelConfig, data_dir: str, algo: dict, iters: int) -> int:
+    runners = _runners(config, data_dir, algo)
     compared = 0
     for i in range(iters):
         for k, r in runners.items():
@@ -92,25 +97,21 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     qs = yaml.safe_load(open(ROOT / "configs/quickstart.yaml"))["model"]
-    config, replay = ModelConfig(**qs["config"]), qs["algo"]["dagger_replay"]
+    config, algo = ModelConfig(**qs["config"]), qs["algo"]
     if args.check:
-        n = check(config, args.data_dir, replay, args.check)
+        n = check(config, args.data_dir, algo, args.check)
         print(f"bitwise: {args.check} DAgger iterations, {n} tensors compared with torch.equal, all equal")
     load_before = os.getloadavg()
-    runners = {k: _Runner(config, args.data_dir, 16, 16, old=False, dagger_replay=replay) for k in VARIANTS}
+    runners = _runners(config, args.data_dir, algo)
     for i in range(args.warmup + args.iters):
         for k, r in runners.items():
             use(k)
             r.iteration(record=i >= args.warmup)
     use("after")
-    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load_before[0]:.2f} before, "
-          f"{os.getloadavg()[0]:.2f} after; medians of {args.iters} alternating iterations\n")
-    print("| quickstart DAgger step (16 envs × 16 steps, 1 replay) | env steps/s | rollout only (steps/s) | rollout (ms) | update (ms) |")
-    print("|---|---|---|---|---|")
-    for k, r in runners.items():
-        row = r.row(k)
-        print(f"| {k} | {row['sps']:.1f} | {row['rollout_sps']:.1f} | {1e3 * statistics.median(r.t_roll):.1f} "
-              f"| {1e3 * row['update_s']:.1f} |")
+    label = (f"quickstart DAgger step ({algo['num_envs']} envs × {algo['rollout_steps']} steps, "
+             f"{algo['dagger_replay']} replay)")
+    print_ab_table([(label, {k: r.row(k) for k, r in runners.items()}, args.iters)], args.threads, load_before,
+                   rollout=True)
 
 
 if __name__ == "__main__":
