@@ -33,6 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 from torch.utils.flop_counter import FlopCounterMode
@@ -252,7 +253,7 @@ def main() -> None:
     print(f"| training, paper window ≥ 2× the Transformer's | {t / w:.2f}× (the FLOP ratio) | "
           f"{2 / (t / w):.0%} of the Transformer's efficiency per FLOP" + (" — **beyond equal efficiency**" if t / w < 2 else "") + " |")
     print(f"\ntorch {torch.__version__}; load average {load[0]:.2f} / {load[1]:.2f} before, "
-          f"{os.getloadavg()[0]:.2f} after; data {args.data_dir}")
+          f"{os.getloadavg()[0]:.2f} after; data {args.data_dir}; MKL dispatch {gmn.mkl_dispatch.status()}")
 
 
 if __name__ == "__main__":

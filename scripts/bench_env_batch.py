@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 

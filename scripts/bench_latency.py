@@ -39,6 +39,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -247,7 +248,8 @@ def main() -> None:
 
     print(f"\n# {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch {torch.__version__}, "
           f"onnxruntime {__import__('onnxruntime').__version__}; load average (1/5/15 min) before "
-          f"{'/'.join(f'{x:.1f}' for x in load_before)}, after {'/'.join(f'{x:.1f}' for x in load_after)}")
+          f"{'/'.join(f'{x:.1f}' for x in load_before)}, after {'/'.join(f'{x:.1f}' for x in load_after)}; "
+          f"MKL dispatch (PyTorch rows) {gmn.mkl_dispatch.status()}")
     print(f"# median over {args.rounds} rounds of per-round medians ({args.repeats} policy / "
           f"{args.perception_repeats} perception calls per round); [min–max of round medians]\n")
     threads = sorted(set(args.threads))

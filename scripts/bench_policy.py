@@ -16,6 +16,7 @@ import platform
 import statistics
 import time
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 
 from gmn.models.build import build_policy

@@ -24,6 +24,7 @@ import statistics
 import time
 from pathlib import Path
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 
 from gmn.envs.synth.generate import synth

@@ -27,6 +27,7 @@ import os
 import statistics
 import time
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 
@@ -105,7 +106,7 @@ def print_ab_table(rows: list, threads: int, load_before: tuple, rollout: bool =
     (label, {"before": row, "after": row} as ``_Runner.row`` gives them, iterations), with the load average;
     ``rollout`` adds the rollout-only env steps/s of both."""
     print(f"\ntorch {torch.__version__}, {threads} thread(s), load average {load_before[0]:.2f} before, "
-          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations\n")
+          f"{os.getloadavg()[0]:.2f} after; medians of the recorded iterations; MKL dispatch {gmn.mkl_dispatch.status()}\n")
     extra = " before: rollout only (steps/s) | after: rollout only (steps/s) |" if rollout else ""
     print("| step | iterations | before: env steps/s | after: env steps/s | before: update (s) | after: update (s) |" + extra)
     print("|---|---|---|---|---|---|" + ("---|---|" if rollout else ""))
@@ -159,7 +160,8 @@ def main() -> None:
             rows += bench(f"paper {seq} {mode} ({envs} envs × {steps} steps)", cfg, args.data_dir, envs, steps,
                           max(1, args.iters - 1))
     load = os.getloadavg()[0]
-    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load:.2f}, CPU, data {args.data_dir}\n")
+    print(f"\ntorch {torch.__version__}, {args.threads} thread(s), load average {load:.2f}, CPU, data {args.data_dir}; "
+          f"MKL dispatch {gmn.mkl_dispatch.status()}\n")
     print("| config | params (M) | env steps/s (rollout + update) | rollout only (steps/s) | update (s) |")
     print("|---|---|---|---|---|")
     for r in rows:

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+import gmn  # noqa: F401  before any test imports torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
+
 
 @pytest.fixture
 def tiny_config():

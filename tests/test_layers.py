@@ -15,7 +15,7 @@ SOURCES = {"gmn": ROOT / "gmn", "gmn.export": ROOT / "export", "gmn_edge": ROOT 
 # docs/DESIGN.md, "Who may import whom": layer -> (its modules, the layers it may import besides itself).
 BELOW_EVAL = ("base", "data", "models", "envs")
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "base": (("gmn", "gmn.io", "gmn.observation"), ()),
+    "base": (("gmn", "gmn.io", "gmn.observation", "gmn.native", "gmn.mkl_dispatch"), ()),
     "data": (("gmn.data",), ("base",)),
     "models": (("gmn.models",), ("base", "data")),
     "envs": (("gmn.envs",), ("base", "data")),

@@ -30,11 +30,8 @@ compiler turn its clamp into a select, without which nothing vectorises.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import platform
 import subprocess
-import tempfile
 import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -43,6 +40,8 @@ from typing import Optional
 
 import torch
 from torch import Tensor
+
+from gmn import native
 
 _SOURCE = r"""
 #include <stdint.h>
@@ -478,10 +477,6 @@ _lock = threading.Lock()
 _pool: Optional[ThreadPoolExecutor] = None
 
 
-def _cache_dir() -> Path:
-    return Path(os.environ.get("GMN_KERNEL_CACHE", Path.home() / ".cache" / "gmn" / "kernels"))
-
-
 def _openmp_runtimes() -> set[str]:
     """Paths of the OpenMP runtimes mapped into this process (Linux; empty elsewhere)."""
     try:
@@ -518,21 +513,7 @@ def _build(flags: Optional[list[str]] = None) -> ctypes.CDLL:
 
 
 def _compile_and_load(flags: list[str]) -> ctypes.CDLL:
-    cpu = platform.processor() or platform.machine()
-    try:
-        cpu += next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags"))
-    except (OSError, StopIteration):
-        pass
-    key = hashlib.sha256("\n".join([_SOURCE, " ".join(flags), cpu]).encode()).hexdigest()[:16]
-    path = _cache_dir() / f"gmn_scan_{key}.so"
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        compiler = os.environ.get("CC", "cc")
-        with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-            src, out = Path(tmp) / "scan.c", Path(tmp) / "scan.so"
-            src.write_text(_SOURCE)
-            subprocess.run([compiler, *flags, str(src), "-o", str(out)], check=True, capture_output=True, text=True)
-            os.replace(out, path)  # atomic: concurrent builders each rename a complete file
+    path = native.build("gmn_scan", _SOURCE, flags)
     lib = ctypes.CDLL(str(path))
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     lib.gmn_scan_fwd.argtypes = [i64] * 5 + [ptr] * 9

@@ -21,6 +21,7 @@ import os
 import sys
 from pathlib import Path
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 

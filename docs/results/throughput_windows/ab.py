@@ -23,6 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import gmn  # noqa: F401  first, before torch: gmn's MKL dispatch (gmn/mkl_dispatch.py)
 import torch
 import yaml
 
