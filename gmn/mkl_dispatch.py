@@ -20,6 +20,7 @@ import ctypes
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 from gmn import native
@@ -65,6 +66,8 @@ def enable() -> str:
             _status = f"on ({ENV}={setting}: MKL dispatches on the CPU's feature flags)"
         except (OSError, subprocess.CalledProcessError) as e:  # no compiler: MKL keeps its own choice
             _status = f"not applied: the shim could not be built ({(getattr(e, 'stderr', '') or str(e)).strip()[:160]})"
+            warnings.warn(f"gmn: {_status}; torch's float32 products run MKL's generic path on this CPU "
+                          f"(2-3x slower; set {ENV}=0 to silence)", RuntimeWarning, stacklevel=2)
     return _status
 
 

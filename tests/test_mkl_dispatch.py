@@ -74,3 +74,11 @@ def test_torch_imported_first_is_reported_not_silent():
 def test_the_test_session_itself_got_the_dispatch():
     # conftest imports gmn before anything loads torch, so the suite runs on the kernels users get
     assert not mkl_dispatch.status().startswith("not applied: torch was imported"), mkl_dispatch.status()
+
+
+def test_no_compiler_warns_and_leaves_mkl_alone(tmp_path):
+    env = {**os.environ, "GMN_MKL_AVX512": "1", "GMN_KERNEL_CACHE": str(tmp_path), "CC": str(tmp_path / "no-such-cc")}
+    code = "import warnings; warnings.simplefilter('always'); import gmn; from gmn import mkl_dispatch; print(mkl_dispatch.status())"
+    out = subprocess.run([sys.executable, "-W", "always", "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("not applied: the shim could not be built")
+    assert "RuntimeWarning" in out.stderr and "GMN_MKL_AVX512=0 to silence" in out.stderr
