@@ -69,9 +69,14 @@ def _run(cmd: list[str], setting: str) -> str:
 
 
 def _table_rows(text: str, value_col: int) -> dict[str, float]:
-    """{first cell: float of column ``value_col``} of the Markdown table rows in ``text``."""
-    rows = {}
+    """{first cell: float of column ``value_col``} of the first Markdown table in ``text``."""
+    rows, started = {}, False
     for line in text.splitlines():
+        if not line.startswith("|"):
+            if started:
+                break  # the first table only
+            continue
+        started = True
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) > value_col and not set(cells[0]) <= set("-") and cells[0] not in ("config", "Method"):
             m = re.match(r"[-+]?\d+(\.\d+)?", cells[value_col])
