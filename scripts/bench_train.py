@@ -51,6 +51,10 @@ class _Runner:
         self.policy = build_policy(config)
         kw = {"data_dir": data_dir, "split": "train", "max_steps": 30, "obs_source": "hdf5" if old else "memory"}
         self.envs = make_vector_env(kw, num_envs, seed=0)
+        if not old:  # every train scene in the process-wide observation cache first: the steady state of a run
+            for env in self.envs.envs:  # (else the runner that meets a scene first pays its load for both)
+                for scene in env.unwrapped.scenes.values():
+                    scene.preload()
         self.col = RolloutCollector(self.envs, self.policy, steps, "cpu", seed=0)
         self.algo = AlgoConfig(num_envs=num_envs, rollout_steps=steps)
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=1e-4, fused=not old)  # gmn fit's Adam is fused
