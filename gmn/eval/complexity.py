@@ -32,6 +32,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_leaves
 
+from gmn import mkl_dispatch
 from gmn.models.config import ModelConfig
 
 
@@ -96,7 +97,8 @@ def device_name(device: torch.device) -> str:
                 break
     except OSError:
         pass
-    return f"CPU {cpu}, {torch.get_num_threads()} threads"
+    # the CPU's float32 products depend on MKL's code path (gmn.mkl_dispatch; docs/training.md)
+    return f"CPU {cpu}, {torch.get_num_threads()} threads; MKL dispatch {mkl_dispatch.status()}"
 
 
 class _Variant:

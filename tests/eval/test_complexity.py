@@ -42,6 +42,7 @@ def test_complexity_table_for_both_variants(tmp_path):
         assert r["rounds"] == 3 and r["steps_per_s_min"] <= r["steps_per_s"] <= r["steps_per_s_max"]
     md = (tmp_path / "complexity.md").read_text()
     assert "T6-Transformer variant" in md and "T6-Graph-MambaNav" in md and "Device: CPU" in md
+    assert "MKL dispatch " in md  # Table I on a CPU names the code path its products ran on
     assert "median of 3 interleaved rounds" in md
     assert (tmp_path / "complexity.csv").read_text().count("\n") == 4
 
