@@ -34,11 +34,7 @@ _status = "not tried"
 
 def vendor() -> str:
     """The CPU's ``vendor_id`` from /proc/cpuinfo ('' where unknown)."""
-    try:
-        line = next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("vendor_id"))
-    except (OSError, StopIteration):
-        return ""
-    return line.split(":", 1)[1].strip()
+    return native.cpuinfo_value("vendor_id")
 
 
 def wanted(setting: str, cpu_vendor: str, flags: str) -> bool:

@@ -20,12 +20,23 @@ def cache_dir() -> Path:
     return Path(os.environ.get("GMN_KERNEL_CACHE", Path.home() / ".cache" / "gmn" / "kernels"))
 
 
-def cpu_flags() -> str:
-    """The ``flags`` line of /proc/cpuinfo (empty where there is none: not Linux, or unreadable)."""
+def cpuinfo_line(field: str) -> str:
+    """The first /proc/cpuinfo line of ``field`` (``"flags"``, ``"vendor_id"``, ``"model name"``), whole;
+    empty where there is none (not Linux, or unreadable)."""
     try:
-        return next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags"))
+        return next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith(field))
     except (OSError, StopIteration):
         return ""
+
+
+def cpuinfo_value(field: str) -> str:
+    """The value of ``cpuinfo_line(field)`` after its colon ('' where there is none)."""
+    return cpuinfo_line(field).partition(":")[2].strip()
+
+
+def cpu_flags() -> str:
+    """The ``flags`` line of /proc/cpuinfo (empty where there is none: not Linux, or unreadable)."""
+    return cpuinfo_line("flags")
 
 
 def build(stem: str, source: str, flags: list[str]) -> Path:

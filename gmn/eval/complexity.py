@@ -32,7 +32,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_leaves
 
-from gmn import mkl_dispatch
+from gmn import mkl_dispatch, native
 from gmn.models.config import ModelConfig
 
 
@@ -89,14 +89,7 @@ def _nbytes(ts: list[torch.Tensor]) -> int:
 def device_name(device: torch.device) -> str:
     if device.type == "cuda":
         return f"{torch.cuda.get_device_name(device)} (CUDA {torch.version.cuda})"
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = native.cpuinfo_value("model name") or platform.processor() or platform.machine()
     # the CPU's float32 products depend on MKL's code path (gmn.mkl_dispatch; docs/training.md)
     return f"CPU {cpu}, {torch.get_num_threads()} threads; MKL dispatch {mkl_dispatch.status()}"
 
