@@ -37,7 +37,7 @@ SHAPES = {  # (rows, in, out): the products that dominate the models' steps
 
 
 def _worker_matmul(threads: list[int]) -> None:
-    """Print {"path": MKL code path, "status": ..., "rates": {shape: {threads: GFLOP/s}}} (this process)."""
+    """Print {"status": ... (with MKL's code path), "rates": {shape: {threads: GFLOP/s}}} (this process)."""
     import gmn  # noqa: F401  before torch
     import torch
 
@@ -57,7 +57,7 @@ def _worker_matmul(threads: list[int]) -> None:
                 torch.nn.functional.linear(a, w)
                 best = min(best, time.perf_counter() - t0)
             rates[name][str(t)] = 2 * m * k * n / best / 1e9
-    print(json.dumps({"path": mkl_dispatch.mkl_code_path(), "status": mkl_dispatch.status(), "rates": rates}))
+    print(json.dumps({"status": mkl_dispatch.status(), "rates": rates}))
 
 
 def _run(cmd: list[str], setting: str) -> str:
